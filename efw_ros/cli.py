@@ -35,8 +35,10 @@ def build_parser(argv) -> argparse.ArgumentParser:
             continue
         try:
             mod = _load(name)
-        except ModuleNotFoundError:
-            continue
+        except ModuleNotFoundError as exc:
+            if exc.name != f"efw_ros.commands.{COMMANDS[name]}":
+                raise
+            continue  # sub-command not part of this build
         p = sub.add_parser(name, help=getattr(mod, "HELP", None), description=getattr(mod, "HELP", None))
         mod.add_arguments(p)
         p.set_defaults(_module=mod)

@@ -25,7 +25,6 @@ setup(
     maintainer_email="maintainers@users.noreply.efwros.example",
     description="Closed-form structural dynamics of an elastic flapping wing driven by a servo.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "efw = efw_ros.cli:main",

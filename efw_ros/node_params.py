@@ -1,0 +1,107 @@
+"""What every efw_ros node shares: declared parameters with descriptors, the QoS profiles of the
+segment and output topics, and ``run_node`` (start, spin, clean exit on SIGINT/SIGTERM, exit
+status 2 with one clear logged line on bad parameters)."""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Optional, Sequence
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+from .errors import InputError
+
+__all__ = ["declare", "segment_qos", "output_qos", "run_node", "SetParametersResult"]
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+def declare(node, name: str, default, description: str, *, low=None, high=None,
+            read_only: bool = False, array_of=None):
+    """Declare parameter ``name`` with a descriptor (description, type, inclusive range
+    [low, high] for numbers, read_only for restart-only parameters) and return its value.
+    ``array_of`` = float/int/str declares an array parameter of that element type."""
+    if array_of is not None:
+        ptype = {float: ParameterType.PARAMETER_DOUBLE_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY,
+                 str: ParameterType.PARAMETER_STRING_ARRAY}[array_of]
+    else:
+        ptype = _TYPES[type(default)]
+    d = ParameterDescriptor(name=name, type=ptype, description=description, read_only=read_only)
+    if low is not None or high is not None:
+        if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        d.additional_constraints = f"in [{low}, {high}]"
+    return node.declare_parameter(name, default, d).value
+
+
+def segment_qos() -> QoSProfile:
+    """``servo/segment``: reliable, transient-local, keep last 1 (late subscribers get the
+    current segment)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def segment_subscription_qos(depth: int = 50) -> QoSProfile:
+    """Subscriber side of ``servo/segment``: compatible with ``segment_qos``, with a deeper
+    reader queue so a burst of segments waits instead of being overwritten."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def output_qos(kind: str = "reliable") -> QoSProfile:
+    """Periodic outputs: 'reliable' (reliable, volatile, keep last 10) or 'sensor_data'
+    (best effort, keep last 5: rclpy's qos_profile_sensor_data)."""
+    if kind == "reliable":
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    if kind == "sensor_data":
+        return qos_profile_sensor_data
+    raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence[str]] = None) -> int:
+    """Initialise rclpy, build the node, spin until SIGINT/SIGTERM and shut down cleanly.
+
+    Returns 0 after a signal or an external shutdown, 2 after bad parameters or ROS arguments (a
+    malformed parameter file, a missing modes file, a value out of range), logged as one FATAL
+    line naming the parameter."""
+    logger = rclpy.logging.get_logger(name)
+    try:
+        rclpy.init(args=list(sys.argv if args is None else args))
+    except Exception as exc:  # rcl rejects the arguments (e.g. a malformed --params-file)
+        logger.fatal(f"bad ROS arguments: {_one_line(exc)}")
+        return 2
+    node = None
+    status = 0
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InputError, ParameterException, FileNotFoundError) as exc:
+        logger.fatal(f"bad parameter: {_one_line(exc)}")
+        status = 2
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:
+                pass
+        rclpy.try_shutdown()
+    return status

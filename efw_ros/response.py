@@ -1,0 +1,307 @@
+"""Exact closed-form response of the servo and the wing modes over one command segment.
+
+Within a segment (τ = time since the segment started) the command generator, the servo (Eq. 17)
+and every mode (Eq. 9 with the inertial forcing of Eq. 15, N_r = Γ_r γ̈) form one linear,
+time-invariant system ẋ = A x. Its solution x(τ) = e^{Aτ} x0 is written in spectral form,
+
+    y(τ) = Re( Σ_k R_k e^{λ_k τ} ) + Re( Σ_c e^{λ̄_c τ} L_c e^{N_c τ} w_c ),
+
+the closed form Σ residue·e^{pole·τ} that the paper's Eq. 21, 32, 38 and 50 write out by partial
+fractions, computed here without dividing by pole differences: the complex Schur form of A is
+reordered so that poles closer than ``CLUSTER_TOL``·max(1, |λ|) (repeated, nearly repeated and
+defective poles: resonance, ζ_c = 1, ω_r = ω_c with ζ_r = ζ_c, ...) form contiguous triangular
+blocks, the blocks are decoupled by Sylvester equations (well conditioned since the blocks are
+separated), a single pole gives one residue R_k and a cluster block keeps its own exact exponential
+e^{N_c τ} (N_c triangular, small diagonal spread). See docs/dynamics.md.
+
+State (before diagonal balancing): command generator [c] or [c, s, k] with
+γ_in = c + s, s = a·sin(Ωτ + φ), k = a·cos(Ωτ + φ); servo [γ, γ̇]; each forced mode [η_r, η̇_r].
+Output rows: γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n (``ROW_*`` and ``eta_rows``/``eta_dot_rows``).
+
+Point-force variant (the paper's Fig. 8 check): with ``generalised_force_coeff`` = φ_r(node) the
+modes obey η_r'' + 2ζ_rω_rη_r' + ω_r²η_r = φ_r(node)·F(τ), F(τ) = the command's value [N]; there
+is no servo and the γ rows are zero.
+"""
+from __future__ import annotations
+
+import math
+from typing import List, Optional, Tuple
+
+import numpy as np
+from scipy.linalg import lapack, matrix_balance, schur
+
+from .errors import InputError, require_finite
+from .servo import FlapCommand, Servo, require_command, require_servo
+
+ROW_GAMMA, ROW_GAMMA_DOT, ROW_GAMMA_DDOT = 0, 1, 2
+#: poles closer than CLUSTER_TOL·max(1, |λ_i|, |λ_j|) [rad/s] are treated as one cluster block
+CLUSTER_TOL = 1e-3
+
+
+def _float_vector(field: str, value, n: Optional[int], *, nonnegative=False, positive=False) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, f"expected numbers, got {value!r}") from None
+    if a.ndim == 0 and n is not None:
+        a = np.full(n, float(a))
+    if a.ndim != 1:
+        raise InputError(field, f"expected a 1-D array, got shape {a.shape}")
+    if n is not None and a.shape[0] != n:
+        raise InputError(field, f"expected {n} values (one per mode), got {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(field, "must be finite")
+    if nonnegative and not np.all(a >= 0):
+        raise InputError(field, "must be >= 0")
+    if positive and not np.all(a > 0):
+        raise InputError(field, "must be > 0")
+    return a
+
+
+# -- spectral form of e^{Aτ} ------------------------------------------------------------------------
+def _clusters(lam: np.ndarray, tol: float) -> np.ndarray:
+    """Cluster label per pole: connected components of |λ_i − λ_j| ≤ tol·max(1, |λ_i|, |λ_j|)."""
+    n = lam.shape[0]
+    mag = np.abs(lam)
+    near = np.abs(lam[:, None] - lam[None, :]) <= tol * np.maximum(1.0, np.maximum(mag[:, None], mag[None, :]))
+    labels = np.full(n, -1)
+    k = 0
+    for i in range(n):
+        if labels[i] >= 0:
+            continue
+        stack = [i]
+        labels[i] = k
+        while stack:
+            j = stack.pop()
+            for m in np.nonzero(near[j] & (labels < 0))[0]:
+                labels[m] = k
+                stack.append(m)
+        k += 1
+    return labels
+
+
+def _contiguous(U: np.ndarray, Z: np.ndarray, labels: np.ndarray):
+    """Reorder the Schur form (ztrsen) so that each cluster occupies consecutive positions."""
+    order = list(dict.fromkeys(labels.tolist()))
+    for k in range(len(order) - 1):
+        sel = np.isin(labels, order[: k + 1])
+        if np.all(sel[: sel.sum()]):
+            continue
+        U, Z, _, _, _, _, info = lapack.ztrsen(sel.astype(np.int32), U, Z, job="N")
+        if info != 0:  # pragma: no cover - LAPACK failure
+            raise RuntimeError(f"ztrsen failed (info={info})")
+        labels = np.concatenate([labels[sel], labels[~sel]])
+    return U, Z, labels
+
+
+def _expm_stack(M: np.ndarray) -> np.ndarray:
+    """e^{M[i]} for a stack of small matrices (scaling and squaring, Taylor degree 14, ‖M/2^s‖₁ ≤ 1/4)."""
+    norm = np.abs(M).sum(axis=-2).max(axis=-1)
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.25))).astype(int)
+    eye = np.eye(M.shape[-1], dtype=M.dtype)
+    out = np.empty_like(M)
+    for sv in np.unique(s):
+        idx = s == sv
+        X = M[idx] * (0.5 ** sv)
+        E = eye + X / 14.0
+        for k in range(13, 0, -1):
+            E = eye + (X @ E) / k
+        for _ in range(sv):
+            E = E @ E
+        out[idx] = E
+    return out
+
+
+class _Spectral:
+    """y(τ) = C e^{Aτ} x0 as single-pole terms (lam, R) plus cluster blocks (see module docstring)."""
+
+    __slots__ = ("lam", "R", "clusters")
+
+    def __init__(self, A: np.ndarray, C: np.ndarray, x0: np.ndarray, tol: float = CLUSTER_TOL):
+        n = A.shape[0]
+        Bm, (scale, _) = matrix_balance(A, permute=False, separate=True)
+        U, Z = schur(Bm.astype(complex), output="complex", check_finite=False)
+        labels = _clusters(np.diag(U), tol)
+        if len(set(labels.tolist())) < n:
+            U, Z, labels = _contiguous(U, Z, labels)
+        U = np.array(U, dtype=complex)
+        starts = [0] + [i for i in range(1, n) if labels[i] != labels[i - 1]] + [n]
+        blocks = list(zip(starts[:-1], starts[1:]))
+        Y = np.eye(n, dtype=complex)
+        Yinv = np.eye(n, dtype=complex)
+        for i0, i1 in blocks[:-1]:
+            # decouple block [i0, i1) from the trailing part: U11 X − X U22 = −U12 (Sylvester)
+            X, sc, info = lapack.ztrsyl(U[i0:i1, i0:i1], U[i1:, i1:], -U[i0:i1, i1:], isgn=-1)
+            if info < 0:  # pragma: no cover - LAPACK argument error
+                raise RuntimeError(f"ztrsyl failed (info={info})")
+            X = X / sc
+            U[i0:i1, i1:] = 0.0
+            Y[:, i1:] += Y[:, i0:i1] @ X
+            Yinv[i0:i1, :] -= X @ Yinv[i1:, :]
+        L = (C * scale[None, :]) @ (Z @ Y)
+        w = Yinv @ (Z.conj().T @ (x0 / scale))
+        single = [i0 for i0, i1 in blocks if i1 - i0 == 1]
+        keep = [i for i in single if w[i] != 0.0]
+        self.lam = np.diag(U)[keep].copy()
+        self.R = L[:, keep] * w[keep][None, :]
+        self.clusters = []
+        for i0, i1 in blocks:
+            if i1 - i0 > 1 and np.any(w[i0:i1] != 0.0):
+                T = U[i0:i1, i0:i1]
+                lam_bar = np.trace(T) / (i1 - i0)
+                self.clusters.append((lam_bar, T - lam_bar * np.eye(i1 - i0), L[:, i0:i1], w[i0:i1]))
+
+
+def _add_clusters(y: np.ndarray, rows, clusters, tau: np.ndarray) -> None:
+    for lam_bar, N, Lc, wc in clusters:
+        E = _expm_stack(N[None, :, :] * tau[:, None, None])   # (nt, p, p)
+        v = (E @ wc) * np.exp(lam_bar * tau)[:, None]          # (nt, p)
+        y[rows, :] += (Lc @ v.T).real
+
+
+class SegmentResponse:
+    """Exact response over one segment with command ``command`` from the initial state
+    (γ0, γ̇0, η0, η̇0) at τ = 0.
+
+    Servo forcing (default): Eq. 17 for γ and Eq. 9/15 η_r'' + 2ζ_rω_rη_r' + ω_r²η_r = Γ_r γ̈.
+    Point force: pass ``generalised_force_coeff`` (φ_r at the loaded node); then the modes obey
+    η_r'' + ... = φ_r F(τ) with F(τ) = command value [N], ``servo``/``gim`` are ignored and the
+    γ rows are zero.
+    """
+
+    def __init__(self, servo: Optional[Servo], command: FlapCommand, gamma0: float = 0.0,
+                 gamma_dot0: float = 0.0, omega=(), zeta=0.0, gim=None, eta0=None, eta_dot0=None,
+                 *, generalised_force_coeff=None):
+        self.command = require_command("command", command)
+        self.omega = _float_vector("omega", omega, None, positive=True)
+        n = self.omega.shape[0]
+        self.zeta = _float_vector("zeta", zeta, n, nonnegative=True)
+        self.force_mode = generalised_force_coeff is not None
+        if self.force_mode:
+            coupling = _float_vector("generalised_force_coeff", generalised_force_coeff, n)
+            self.servo = None
+            self.gim = None
+            self.gamma0 = self.gamma_dot0 = 0.0
+        else:
+            self.servo = require_servo("servo", servo)
+            if gim is None:
+                raise InputError("gim", "needed (one Γ_r per mode) unless generalised_force_coeff is given")
+            coupling = self.gim = _float_vector("gim", gim, n)
+            self.gamma0 = require_finite("gamma0", gamma0)
+            self.gamma_dot0 = require_finite("gamma_dot0", gamma_dot0)
+        self.coupling = coupling
+        self.eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
+        self.eta_dot0 = np.zeros(n) if eta_dot0 is None else _float_vector("eta_dot0", eta_dot0, n)
+        self.n_modes = n
+        self.n_rows = 3 + 2 * n
+        self.eta_rows = slice(3, 3 + n)
+        self.eta_dot_rows = slice(3 + n, 3 + 2 * n)
+        self._build()
+
+    # -- construction ------------------------------------------------------------------------
+    def _build(self) -> None:
+        n, cmd = self.n_modes, self.command
+        rows = self.n_rows
+        # command generator
+        if cmd.is_constant:
+            gen_A = np.zeros((1, 1))
+            gen_x0 = np.array([cmd.constant_value])
+            gen_in = np.array([1.0])                    # γ_in (or F) = c
+        else:
+            W = cmd.omega
+            gen_A = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, W], [0.0, -W, 0.0]])
+            gen_x0 = np.array([cmd.offset, cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)])
+            gen_in = np.array([1.0, 1.0, 0.0])          # γ_in = c + s
+        ng = gen_A.shape[0]
+        forced = np.nonzero(self.coupling != 0.0)[0]
+        free = np.nonzero(self.coupling == 0.0)[0]
+        ns = 0 if self.force_mode else 2
+        nf = forced.shape[0]
+        N = ng + ns + 2 * nf
+        A = np.zeros((N, N))
+        x0 = np.zeros(N)
+        C = np.zeros((rows, N))
+        A[:ng, :ng] = gen_A
+        x0[:ng] = gen_x0
+        if self.force_mode:
+            u = np.zeros(N)
+            u[:ng] = gen_in                             # F(τ) as a row over the state
+        else:
+            zc, wc = self.servo.zeta_c, self.servo.omega_c
+            g = ng
+            x0[g], x0[g + 1] = self.gamma0, self.gamma_dot0
+            gdd = np.zeros(N)                           # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17)
+            gdd[:ng] = wc * wc * gen_in
+            gdd[g] = -wc * wc
+            gdd[g + 1] = -2.0 * zc * wc
+            A[g, g + 1] = 1.0
+            A[g + 1] = gdd
+            C[ROW_GAMMA, g] = 1.0
+            C[ROW_GAMMA_DOT, g + 1] = 1.0
+            C[ROW_GAMMA_DDOT] = gdd
+            u = gdd
+        for j, r in enumerate(forced):
+            e = ng + ns + 2 * j
+            w, z = self.omega[r], self.zeta[r]
+            A[e, e + 1] = 1.0
+            A[e + 1] = self.coupling[r] * u             # Γ_r γ̈ (Eq. 15) or φ_r F
+            A[e + 1, e] += -w * w
+            A[e + 1, e + 1] += -2.0 * z * w
+            x0[e], x0[e + 1] = self.eta0[r], self.eta_dot0[r]
+            C[3 + r, e] = 1.0
+            C[3 + n + r, e + 1] = 1.0
+        self._y0 = C @ x0
+        parts: List[Tuple[np.ndarray, _Spectral]] = []
+        if np.any(x0 != 0.0):
+            parts.append((np.arange(rows), _Spectral(A, C, x0)))
+        for r in free:                                   # Γ_r = 0: a free oscillator (zero if at rest)
+            x0r = np.array([self.eta0[r], self.eta_dot0[r]])
+            if np.any(x0r != 0.0):
+                w, z = self.omega[r], self.zeta[r]
+                Ar = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+                parts.append((np.array([3 + r, 3 + n + r]), _Spectral(Ar, np.eye(2), x0r)))
+        lam = [p.lam for _, p in parts]
+        R = []
+        self._clusters = []
+        for idx, p in parts:
+            Rg = np.zeros((rows, p.lam.shape[0]), dtype=complex)
+            Rg[idx] = p.R
+            R.append(Rg)
+            for lam_bar, Nc, Lc, wc_ in p.clusters:
+                self._clusters.append((idx, (lam_bar, Nc, Lc, wc_)))
+        self.poles = np.concatenate(lam) if lam else np.zeros(0, dtype=complex)
+        self.residues = np.concatenate(R, axis=1) if R else np.zeros((rows, 0), dtype=complex)
+
+    # -- evaluation --------------------------------------------------------------------------
+    def evaluate(self, tau) -> np.ndarray:
+        """Rows γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n at ``tau`` [s] (scalar or 1-D): shape (3+2n, len(tau))."""
+        t = np.atleast_1d(np.asarray(tau, dtype=float))
+        if t.ndim != 1:
+            raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise InputError("tau", "must be finite")
+        y = (self.residues @ np.exp(np.multiply.outer(self.poles, t))).real
+        for idx, cl in self._clusters:
+            _add_clusters(y, idx, [cl], t)
+        zero = t == 0.0
+        if zero.any():
+            y[:, zero] = self._y0[:, None]               # the initial state itself, exactly
+        return y
+
+    def evaluate_one(self, tau: float) -> np.ndarray:
+        """Rows at one instant τ [s] (the fast path): shape (3+2n,)."""
+        if tau == 0.0:
+            return self._y0.copy()
+        y = (self.residues @ np.exp(self.poles * tau)).real
+        if self._clusters:
+            y = y[:, None]
+            t = np.array([float(tau)])
+            for idx, cl in self._clusters:
+                _add_clusters(y, idx, [cl], t)
+            y = y[:, 0]
+        return y
+
+    def state_at(self, tau: float):
+        """(γ, γ̇, η, η̇) at τ [s]: the initial state of a segment that starts there."""
+        y = self.evaluate_one(require_finite("tau", tau))
+        return float(y[ROW_GAMMA]), float(y[ROW_GAMMA_DOT]), y[self.eta_rows].copy(), y[self.eta_dot_rows].copy()

@@ -1,0 +1,112 @@
+"""The servo (Eq. 17) and the flap-angle commands it follows.
+
+A command is one member of the family the paper uses (Eq. 19 sine, Eq. 30 stop/hold):
+γ_in(τ) = offset + amplitude·sin(2πf·τ + phase), τ the time since the command started; a hold
+(step) is amplitude 0. The servo is the second-order lag of Eq. 17,
+γ'' + 2ζ_cω_cγ' + ω_c²γ = ω_c²γ_in. All angles in radians, frequencies in Hz (``frequency_hz``)
+or rad/s (``omega``), times in seconds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from .errors import InputError, require_finite
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class FlapCommand:
+    """γ_in(τ) = offset + amplitude·sin(2π·frequency_hz·τ + phase) [rad], τ from the command's start."""
+
+    offset: float = 0.0
+    amplitude: float = 0.0
+    frequency_hz: float = 0.0
+    phase: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "offset", require_finite("offset", self.offset))
+        object.__setattr__(self, "amplitude", require_finite("amplitude", self.amplitude, nonnegative=True))
+        object.__setattr__(self, "frequency_hz", require_finite("frequency_hz", self.frequency_hz, nonnegative=True))
+        object.__setattr__(self, "phase", require_finite("phase", self.phase))
+
+    @classmethod
+    def hold(cls, angle: float) -> "FlapCommand":
+        """Hold (step to) ``angle`` [rad] (Eq. 30, the glide/stop command)."""
+        return cls(offset=require_finite("angle", angle))
+
+    @classmethod
+    def sine(cls, amplitude: float, frequency_hz: float, offset: float = 0.0, phase: float = 0.0) -> "FlapCommand":
+        """offset + amplitude·sin(2πf·τ + phase) (Eq. 19 with offset 0, phase 0)."""
+        return cls(offset=offset, amplitude=amplitude, frequency_hz=frequency_hz, phase=phase)
+
+    @property
+    def omega(self) -> float:
+        """Command circular frequency ω_f = 2πf [rad/s]."""
+        return TWO_PI * self.frequency_hz
+
+    @property
+    def is_constant(self) -> bool:
+        """True when γ_in does not vary with τ (amplitude 0 or frequency 0)."""
+        return self.amplitude == 0.0 or self.frequency_hz == 0.0
+
+    @property
+    def constant_value(self) -> float:
+        """γ_in of a constant command (offset + amplitude·sin(phase))."""
+        return self.offset + self.amplitude * math.sin(self.phase) if self.amplitude else self.offset
+
+    def angle(self, tau):
+        """γ_in(τ) [rad]; ``tau`` scalar or array [s]."""
+        if self.amplitude == 0.0:
+            return self.offset + 0.0 * np.asarray(tau, dtype=float)
+        return self.offset + self.amplitude * np.sin(self.omega * np.asarray(tau, dtype=float) + self.phase)
+
+    def rate(self, tau):
+        """dγ_in/dτ [rad/s]."""
+        return self.amplitude * self.omega * np.cos(self.omega * np.asarray(tau, dtype=float) + self.phase)
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Second-order servo G(s) = ω_c² / (s² + 2ζ_cω_cs + ω_c²) (Eq. 17); ζ_c ≥ 0, ω_c > 0 [rad/s]."""
+
+    zeta_c: float
+    omega_c: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "zeta_c", require_finite("zeta_c", self.zeta_c, nonnegative=True))
+        object.__setattr__(self, "omega_c", require_finite("omega_c", self.omega_c, positive=True))
+
+    def transfer_function(self) -> Tuple[Tuple[float], Tuple[float, float, float]]:
+        """(numerator, denominator) polynomial coefficients in s, highest power first (Eq. 17)."""
+        w = self.omega_c
+        return (w * w,), (1.0, 2.0 * self.zeta_c * w, w * w)
+
+    def poles(self) -> np.ndarray:
+        """The two poles −ζ_cω_c ± ω_c√(ζ_c² − 1) (complex for ζ_c < 1)."""
+        z, w = self.zeta_c, self.omega_c
+        d = np.sqrt(complex(z * z - 1.0))
+        return np.array([-z * w + w * d, -z * w - w * d])
+
+    def acceleration(self, gamma_in, gamma, gamma_dot):
+        """γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17 in the time domain)."""
+        w = self.omega_c
+        return w * w * (np.asarray(gamma_in) - gamma) - 2.0 * self.zeta_c * w * np.asarray(gamma_dot)
+
+
+def require_command(field: str, value) -> FlapCommand:
+    """``value`` if it is a FlapCommand, else InputError naming ``field``."""
+    if not isinstance(value, FlapCommand):
+        raise InputError(field, f"expected a FlapCommand, got {type(value).__name__}")
+    return value
+
+
+def require_servo(field: str, value) -> Servo:
+    """``value`` if it is a Servo, else InputError naming ``field``."""
+    if not isinstance(value, Servo):
+        raise InputError(field, f"expected a Servo, got {type(value).__name__}")
+    return value

@@ -1,0 +1,196 @@
+"""Segment chaining: a history of commands, each starting from the exact state the previous one
+reached (the paper's Eq. 56–57 continuity, for any number of commands).
+
+Time is integer nanoseconds; within a segment τ = (t_ns − t0_ns)·1e-9 s, the difference taken in
+integer arithmetic first. A segment lasts until the next one starts; the last one lasts forever.
+"""
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+from typing import List, Optional
+
+import numpy as np
+
+from .errors import InputError, require_finite
+from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, _float_vector
+from .servo import FlapCommand, Servo, require_command, require_servo
+
+NS = 1e-9
+
+
+def _int_ns(field: str, value) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(field, f"expected an integer time in nanoseconds, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class State:
+    """Servo and modal state at ``t_ns``. Scalars (and eta/eta_dot of shape (n_modes,)) for a
+    scalar time; arrays of shape (n_t,) (eta/eta_dot (n_modes, n_t)) for an array of times."""
+
+    t_ns: object
+    gamma: object
+    gamma_dot: object
+    gamma_ddot: object
+    eta: np.ndarray
+    eta_dot: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """One command from ``t0_ns`` on, with the state (γ0, γ̇0, η0, η̇0) it started from."""
+
+    t0_ns: int
+    command: FlapCommand
+    servo: Optional[Servo]
+    gamma0: float
+    gamma_dot0: float
+    eta0: np.ndarray
+    eta_dot0: np.ndarray
+    response: SegmentResponse
+
+
+class Timeline:
+    """Exact servo + modal response under a sequence of commands.
+
+    ``Timeline(servo, omega, zeta, gim)`` starts at ``t0_ns`` from (γ0, γ̇0, η0, η̇0) (default: rest)
+    under ``initial_command`` (default: hold γ0). ``generalised_force_coeff`` (φ_r at a node)
+    switches to the point-force variant of ``SegmentResponse`` (commands are then forces [N],
+    ``servo``/``gim`` may be None). ``max_segments`` bounds the kept history (oldest dropped).
+    """
+
+    def __init__(self, servo: Optional[Servo], omega, zeta, gim, *, t0_ns: int = 0, gamma0: float = 0.0,
+                 gamma_dot0: float = 0.0, eta0=None, eta_dot0=None, initial_command: Optional[FlapCommand] = None,
+                 max_segments: Optional[int] = None, generalised_force_coeff=None):
+        self.omega = _float_vector("omega", omega, None, positive=True)
+        n = self.omega.shape[0]
+        self.zeta = _float_vector("zeta", zeta, n, nonnegative=True)
+        self.force_coeff = None if generalised_force_coeff is None else _float_vector(
+            "generalised_force_coeff", generalised_force_coeff, n)
+        if self.force_coeff is None:
+            servo = require_servo("servo", servo)
+            self.gim = _float_vector("gim", gim, n)
+        else:
+            self.gim = None if gim is None else _float_vector("gim", gim, n)
+        if max_segments is not None:
+            if isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer)) or max_segments < 1:
+                raise InputError("max_segments", f"must be an integer >= 1, got {max_segments!r}")
+            max_segments = int(max_segments)
+        self.max_segments = max_segments
+        self.n_modes = n
+        gamma0 = require_finite("gamma0", gamma0)
+        cmd = FlapCommand.hold(gamma0) if initial_command is None else require_command("initial_command", initial_command)
+        eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
+        eta_dot0 = np.zeros(n) if eta_dot0 is None else _float_vector("eta_dot0", eta_dot0, n)
+        self._segments: List[Segment] = []
+        self._starts: List[int] = []
+        self._dropped = False
+        self._push(_int_ns("t0_ns", t0_ns), cmd, servo, gamma0, require_finite("gamma_dot0", gamma_dot0), eta0, eta_dot0)
+
+    @classmethod
+    def from_model(cls, model, servo: Optional[Servo], **kwargs) -> "Timeline":
+        """A timeline for a ``ModalModel`` (its omega, zeta, gim)."""
+        return cls(servo, model.omega, model.zeta, model.gim, **kwargs)
+
+    # -- segments ----------------------------------------------------------------------------
+    def _make(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
+        resp = SegmentResponse(servo, cmd, gamma0, gamma_dot0, self.omega, self.zeta, self.gim, eta0, eta_dot0,
+                               generalised_force_coeff=self.force_coeff)
+        return Segment(t0_ns, cmd, resp.servo, resp.gamma0, resp.gamma_dot0, resp.eta0, resp.eta_dot0, resp)
+
+    def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
+        seg = self._make(t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
+        self._segments.append(seg)
+        self._starts.append(t0_ns)
+        if self.max_segments is not None and len(self._segments) > self.max_segments:
+            drop = len(self._segments) - self.max_segments
+            del self._segments[:drop]
+            del self._starts[:drop]
+            self._dropped = True
+        return seg
+
+    @property
+    def segments(self) -> List[Segment]:
+        """The kept segments, oldest first (a copy of the list)."""
+        return list(self._segments)
+
+    @property
+    def last(self) -> Segment:
+        return self._segments[-1]
+
+    def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None) -> Segment:
+        """Start ``cmd`` at ``t_ns`` from the exact state there (``servo``: a new servo from then on,
+        default the current one). A time equal to the last start replaces that segment's command;
+        an earlier time raises InputError and leaves the timeline unchanged."""
+        t_ns = _int_ns("t_ns", t_ns)
+        cmd = require_command("command", cmd)
+        last = self._segments[-1]
+        if servo is None:
+            servo = last.servo
+        elif self.force_coeff is None:
+            servo = require_servo("servo", servo)
+        if t_ns < last.t0_ns:
+            raise InputError("t_ns", f"{t_ns} is before the last command at {last.t0_ns} ns")
+        if t_ns == last.t0_ns:
+            seg = self._make(t_ns, cmd, servo, last.gamma0, last.gamma_dot0, last.eta0, last.eta_dot0)
+            self._segments[-1] = seg
+            return seg
+        g, gd, eta, eta_dot = last.response.state_at((t_ns - last.t0_ns) * NS)
+        return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
+
+    def truncate(self, t_ns: int) -> None:
+        """Drop the segments that start after ``t_ns`` (e.g. after the clock jumped back); the
+        segment in force at ``t_ns`` then lasts until the next command."""
+        t_ns = _int_ns("t_ns", t_ns)
+        if t_ns < self._starts[0]:
+            raise InputError("t_ns", f"{t_ns} is before the kept history (from {self._starts[0]} ns); start a new Timeline")
+        k = bisect.bisect_right(self._starts, t_ns)
+        del self._segments[k:]
+        del self._starts[k:]
+
+    def segment_at(self, t_ns: int) -> Segment:
+        """The segment in force at ``t_ns`` (the one with the latest start ≤ t_ns)."""
+        return self._segments[self._index(_int_ns("t_ns", t_ns))]
+
+    def _index(self, t_ns: int) -> int:
+        k = bisect.bisect_right(self._starts, t_ns) - 1
+        if k < 0:
+            where = "the kept history" if self._dropped else "the timeline's start"
+            raise InputError("t_ns", f"{t_ns} is before {where} ({self._starts[0]} ns)")
+        return k
+
+    # -- evaluation --------------------------------------------------------------------------
+    def state(self, t_ns) -> State:
+        """The state at ``t_ns`` (an integer or an integer array, any order, past segments too)."""
+        if isinstance(t_ns, (int, np.integer)) and not isinstance(t_ns, (bool, np.bool_)):
+            t = int(t_ns)
+            seg = self._segments[self._index(t)]
+            y = seg.response.evaluate_one((t - seg.t0_ns) * NS)
+            n = self.n_modes
+            return State(t, float(y[ROW_GAMMA]), float(y[ROW_GAMMA_DOT]), float(y[ROW_GAMMA_DDOT]),
+                         y[3:3 + n], y[3 + n:])
+        y, t = self.evaluate(t_ns)
+        n = self.n_modes
+        return State(t, y[ROW_GAMMA], y[ROW_GAMMA_DOT], y[ROW_GAMMA_DDOT], y[3:3 + n], y[3 + n:])
+
+    def evaluate(self, t_ns):
+        """(rows γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n of shape (3+2n, n_t), the int64 times)."""
+        t = np.asarray(t_ns)
+        if t.ndim == 0:
+            t = t.reshape(1)
+        if t.ndim != 1 or not (np.issubdtype(t.dtype, np.integer) or t.size == 0):
+            raise InputError("t_ns", f"expected integer nanoseconds (scalar or 1-D), got {t.dtype} {t.shape}")
+        t = t.astype(np.int64)
+        starts = np.array(self._starts, dtype=np.int64)
+        k = np.searchsorted(starts, t, side="right") - 1
+        if t.size and k.min() < 0:
+            bad = int(t[k < 0][0])
+            self._index(bad)  # raises
+        y = np.empty((3 + 2 * self.n_modes, t.size))
+        for i in np.unique(k):
+            sel = k == i
+            seg = self._segments[i]
+            y[:, sel] = seg.response.evaluate((t[sel] - np.int64(seg.t0_ns)) * NS)
+        return y, t

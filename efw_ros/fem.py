@@ -223,14 +223,20 @@ def assemble(cfg: WingConfig) -> FEModel:
 
 def eigenmodes(k: sp.spmatrix, m: sp.spmatrix, n_modes: int, field: str = "n_modes"):
     """Lowest ``n_modes`` eigenpairs of K φ = λ M φ with ΦᵀMΦ = I (to round-off).
-    Sparse shift-invert (sigma just below 0) for few modes, dense ``eigh`` for many."""
+    Sparse shift-invert (sigma = 0) for few modes of a large model, dense ``eigh`` otherwise."""
     n = k.shape[0]
     if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or n_modes < 1:
         raise InputError(field, f"must be an integer >= 1, got {n_modes!r}")
     if n_modes > n:
         raise InputError(field, f"{n_modes} modes asked but the model has only {n} free DOF")
     if n <= 600 or n_modes > n // 4:
-        lam, phi = scipy.linalg.eigh(k.toarray(), m.toarray(), subset_by_index=(0, n_modes - 1))
+        if n_modes <= n // 2:
+            # the inverted pencil M ψ = μ K ψ, μ = 1/λ: its largest eigenvalues (the lowest modes)
+            # come out to full precision (the forward pencil loses ~7 digits to cond(M))
+            mu, psi = scipy.linalg.eigh(m.toarray(), k.toarray(), subset_by_index=(n - n_modes, n - 1))
+            lam, phi = 1.0 / mu, psi / np.sqrt(mu)[None, :]
+        else:
+            lam, phi = scipy.linalg.eigh(k.toarray(), m.toarray(), subset_by_index=(0, n_modes - 1))
     else:
         sigma = 0.0  # K is positive definite on the free DOF of a supported wing
         lam, phi = spla.eigsh(k.tocsc(), k=n_modes, M=m.tocsc(), sigma=sigma, which="LM")
@@ -243,15 +249,13 @@ def eigenmodes(k: sp.spmatrix, m: sp.spmatrix, n_modes: int, field: str = "n_mod
     return lam[order], phi[:, order]
 
 
-def solve_modes(cfg: WingConfig, n_modes: Optional[int] = None, fe: Optional[FEModel] = None) -> ModalModel:
-    """Natural modes of the wing: ω_r, mass-normalised w shapes at the nodes, Γ_r = φ_rᵀ M r
-    (Eq. 16), ζ_r from cfg.modes. ``n_modes`` defaults to cfg.modes.count."""
-    fe = assemble(cfg) if fe is None else fe
-    n = cfg.modes.count if n_modes is None else n_modes
-    field = "modes.count" if n_modes is None else "n_modes"
-    lam, phi = eigenmodes(fe.K, fe.M, n, field)
+def compute_modes(fe: FEModel, n_modes: int, field: str = "n_modes"):
+    """(λ, Φ, shapes, Γ) of the lowest modes: Φ on the free DOF, mass-normalised, signed so that each
+    mode's largest-|w| node is positive; shapes = w at every node (0 where fixed); Γ = ΦᵀMr."""
+    lam, phi = eigenmodes(fe.K, fe.M, n_modes, field)
     if np.any(lam <= 0):
         raise InputError("support", "the supported wing has a zero-frequency (rigid) mode")
+    n = lam.shape[0]
     wpos = fe.w_rows()
     shapes = np.zeros((n, len(fe.nodes)))
     has_w = wpos >= 0
@@ -262,6 +266,15 @@ def solve_modes(cfg: WingConfig, n_modes: Optional[int] = None, fe: Optional[FEM
     shapes *= sign[:, None]
     phi = phi * sign[None, :]
     gim = phi.T @ (fe.M @ fe.rigid_rotation)
+    return lam, phi, shapes, gim
+
+
+def solve_modes(cfg: WingConfig, n_modes: Optional[int] = None, fe: Optional[FEModel] = None) -> ModalModel:
+    """Natural modes of the wing: ω_r, mass-normalised w shapes at the nodes, Γ_r = φ_rᵀ M r
+    (Eq. 16), ζ_r from cfg.modes. ``n_modes`` defaults to cfg.modes.count."""
+    fe = assemble(cfg) if fe is None else fe
+    n = cfg.modes.count if n_modes is None else n_modes
+    lam, _, shapes, gim = compute_modes(fe, n, "modes.count" if n_modes is None else "n_modes")
     zeta = np.array(cfg.modes.damping_per_mode(n), dtype=float)
     if zeta.shape[0] != n:
         raise InputError("modes.damping", f"{len(cfg.modes.damping)} values for {n} modes")

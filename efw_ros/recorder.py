@@ -1,0 +1,238 @@
+"""The recorder behind ``efw record``: raw (CDR) subscriptions written into a real rosbag2 bag with
+``rosbags`` (Stores.ROS2_JAZZY), without rosbag2 itself.
+
+Every message goes into the bag byte for byte as it arrived (``raw=True``), stamped with the node
+clock at reception, the way ``ros2 bag record`` does. Subscriptions use the QoS of the publishers
+found in the graph (reliable only if every publisher is reliable, transient-local only if every
+publisher is transient-local: rosbag2's rule); before a publisher is seen, the efw_ros topics use
+their documented profiles (``servo/segment`` reliable + transient-local, the others reliable +
+volatile) and a subscription found incompatible with a later publisher is re-created. The bag is
+closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM.
+"""
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Dict, Iterable, List, Optional, Sequence
+
+from .errors import InputError
+
+# efw_ros topics and their message types (what `efw record` records when no topic is given)
+EFW_TOPICS: Dict[str, str] = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "servo/segment": "std_msgs/msg/Float64MultiArray",
+    "wing/points": "sensor_msgs/msg/PointCloud2",
+    "wing/modal_state": "sensor_msgs/msg/JointState",
+    "flap_angle_cmd": "std_msgs/msg/Float64",
+    "flap_sine_cmd": "std_msgs/msg/Float64MultiArray",
+}
+TRANSIENT_LOCAL_TOPICS = ("servo/segment",)
+STORAGES = ("mcap", "sqlite3")
+SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
+
+
+def _fq(topic: str) -> str:
+    """Fully qualified name in the root namespace (what rosbag2 stores)."""
+    return topic if topic.startswith("/") else "/" + topic
+
+
+class BagWriter:
+    """A rosbag2 bag being written: one connection per topic, messages as raw CDR bytes."""
+
+    def __init__(self, path, storage: str = "mcap"):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+        if storage not in STORAGES:
+            raise InputError("storage", f"expected one of {STORAGES}, got {storage!r}")
+        p = Path(path)
+        if p.exists():
+            raise InputError("out", f"{p} exists already (a bag is a new directory)")
+        if not p.parent.is_dir():
+            raise InputError("out", f"parent directory {p.parent} does not exist")
+        self.path = p
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self._writer = Writer(p, version=Writer.VERSION_LATEST, storage_plugin=plugin)
+        try:
+            self._writer.open()
+        except Exception as exc:
+            raise InputError("out", f"cannot create bag {p}: {exc}") from None
+        self._connections: Dict[str, object] = {}
+        self.counts: Dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def add_topic(self, topic: str, msgtype: str, qos=None):
+        """Add (once) the connection of ``topic``; ``qos`` a list of rosbags Qos offered profiles."""
+        topic = _fq(topic)
+        with self._lock:
+            if topic not in self._connections:
+                if msgtype not in self.typestore.types:
+                    raise InputError("topic", f"{topic}: message type {msgtype} unknown to the Jazzy typestore")
+                self._connections[topic] = self._writer.add_connection(
+                    topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(qos or ()))
+                self.counts[topic] = 0
+            return self._connections[topic]
+
+    def write(self, topic: str, t_ns: int, raw: bytes) -> None:
+        topic = _fq(topic)
+        with self._lock:
+            if self._closed:
+                return
+            self._writer.write(self._connections[topic], int(t_ns), raw)
+            self.counts[topic] += 1
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        self._writer.set_custom_data(key, value)
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                self._writer.close()
+
+
+def _bag_qos(profile):
+    """rclpy QoSProfile -> rosbags Qos (the bag's offered_qos_profiles entry)."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    zero = QosTime(sec=0, nsec=0)
+    return Qos(
+        history=QosHistory.KEEP_ALL if profile.history == HistoryPolicy.KEEP_ALL else QosHistory.KEEP_LAST,
+        depth=int(profile.depth),
+        reliability=(QosReliability.RELIABLE if profile.reliability == ReliabilityPolicy.RELIABLE
+                     else QosReliability.BEST_EFFORT),
+        durability=(QosDurability.TRANSIENT_LOCAL if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                    else QosDurability.VOLATILE),
+        deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+
+
+def _profile(reliable: bool, transient_local: bool):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
+
+
+def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "efw_recorder", context=None):
+    """The recorder node: raw subscriptions on ``topics`` writing into ``bag``."""
+    import importlib
+
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    class RecorderNode(Node):
+        def __init__(self):
+            super().__init__(node_name, context=context)
+            self.bag = bag
+            self._efw_subs: Dict[str, object] = {}
+            self._efw_qos: Dict[str, tuple] = {}     # topic -> (reliable, transient_local) subscribed with
+            self._efw_types: Dict[str, str] = {}
+            self._wanted = [_fq(t) for t in topics]
+            for t in self._wanted:
+                if t.lstrip("/") in EFW_TOPICS:
+                    self._efw_types[t] = EFW_TOPICS[t.lstrip("/")]
+            self._check_graph()
+            self.create_timer(0.2, self._check_graph)
+
+        def _pubs_of(self, topic):
+            return self.get_publishers_info_by_topic(topic)
+
+        def _subscribe(self, topic: str, msgtype: str, reliable: bool, transient_local: bool):
+            pkg, _, name = msgtype.split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+            profile = _profile(reliable, transient_local)
+            self.bag.add_topic(topic, msgtype, [_bag_qos(profile)])
+            old = self._efw_subs.pop(topic, None)
+            if old is not None:
+                self.destroy_subscription(old)
+            clock = self.get_clock()
+
+            def on_message(raw, topic=topic):
+                self.bag.write(topic, clock.now().nanoseconds, raw)
+
+            self._efw_subs[topic] = self.create_subscription(cls, topic, on_message, profile, raw=True)
+            self._efw_qos[topic] = (reliable, transient_local)
+
+        def _check_graph(self):
+            for topic in self._wanted:
+                pubs = self._pubs_of(topic)
+                msgtype = self._efw_types.get(topic)
+                if pubs:
+                    found = {p.topic_type for p in pubs}
+                    if msgtype is None:
+                        msgtype = sorted(found)[0]
+                        self._efw_types[topic] = msgtype
+                    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+                    transient = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+                    current = self._efw_qos.get(topic)
+                    if current is None:
+                        self._subscribe(topic, msgtype, reliable, transient)
+                    elif (current[0] and not reliable) or (current[1] and not transient):
+                        # incompatible with a publisher: subscribe again with what every one offers
+                        self._subscribe(topic, msgtype, reliable and current[0], transient and current[1])
+                elif topic not in self._efw_qos and msgtype is not None:
+                    self._subscribe(topic, msgtype, True, topic.lstrip("/") in TRANSIENT_LOCAL_TOPICS)
+
+    return RecorderNode()
+
+
+def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
+           duration: Optional[float] = None, ready=None, log=print) -> Dict[str, int]:
+    """Record ``topics`` (default: every efw_ros topic) into a new bag at ``out`` until
+    ``duration`` seconds have passed or SIGINT/SIGTERM arrives; close the bag and return the
+    message count per topic. ``ready()`` is called once the subscriptions exist."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    topic_list: List[str] = list(topics) if topics else list(EFW_TOPICS)
+    for t in topic_list:
+        if not t or any(c.isspace() for c in t):
+            raise InputError("topic", f"not a topic name: {t!r}")
+    if duration is not None and not duration > 0:
+        raise InputError("duration", f"must be > 0 seconds, got {duration}")
+    bag = BagWriter(out, storage)
+    stop = threading.Event()
+    previous = {}
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        previous[s] = signal.signal(s, on_signal)
+    context = rclpy.Context()
+    try:
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        node = None
+        try:
+            node = make_recorder_node(bag, topic_list, context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            bag.set_custom_data("efw_ros.recorder", "efw record")
+            if ready is not None:
+                ready()
+            t_end = None if duration is None else time.monotonic() + duration
+            while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
+                executor.spin_once(timeout_sec=0.05)
+            # take what the middleware already holds before closing
+            deadline = time.monotonic() + 0.2
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.01)
+            executor.shutdown(timeout_sec=0.5)
+        finally:
+            if node is not None:
+                node.destroy_node()
+            if context.ok():
+                rclpy.shutdown(context=context)
+    finally:
+        bag.close()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    counts = dict(bag.counts)
+    return counts
+

@@ -311,3 +311,29 @@ def test_run_ccx_reports_missing_ccx_and_deck_errors(cfg, tmp_path):
         run_ccx(bad)
     with pytest.raises(InputError, match="deck_path"):
         run_ccx(tmp_path / "absent.inp")
+
+
+def test_expanded_3d_output_and_effective_mass_fallback(cfg, tmp_path):
+    """A result written without OUTPUT=2D (ccx then stores the expanded 3-D nodes) and without
+    EMAS: all nodes kept in file order, mass from the total effective mass."""
+    coarse = replace(cfg, mesh=Mesh(span_elements=6, chord_elements=3),
+                     support=replace(cfg.support, pinned=(0.0, 0.1)))
+    ours = write_frequency_deck(coarse, tmp_path / "ours.inp", n_modes=4)
+    plain = tmp_path / "plain.inp"
+    plain.write_text(ours.read_text().replace("*NODE FILE, OUTPUT=2D", "*NODE FILE")
+                     .replace("*EL PRINT, ELSET=EALL, TOTALS=ONLY\nEMAS\n", ""))
+    a = read_frequency_result(run_ccx(ours))
+    b = read_frequency_result(run_ccx(plain))
+    assert b.grid is None and b.n_nodes > 3 * a.n_nodes and b.elements.shape == (0, 4)
+    np.testing.assert_allclose(b.frequencies_hz, a.frequencies_hz, rtol=1e-4)
+    mass = 2710.0 * (0.3 * 0.5 * 0.001 + math.pi * 0.002 ** 2 * 0.5)
+    assert a.total_mass == pytest.approx(mass, rel=1e-5)
+    assert b.total_mass == pytest.approx(mass, rel=2e-3)     # omits the mass on constrained DOFs
+    assert b.inertia_hinge == pytest.approx(a.inertia_hinge, rel=2e-3)
+    # tip w at the mid-surface node of the trailing-edge tip corner is the same in both files
+    tip = np.array([0.3, 0.5])
+    ia = int(np.argmin(np.sum((a.nodes - tip) ** 2, axis=1)))
+    same_xy = np.flatnonzero(np.sum((b.nodes - tip) ** 2, axis=1) < 1e-14)
+    assert same_xy.size >= 2                                  # expanded: bottom/mid/top nodes
+    for r in range(a.n_modes):
+        assert np.abs(b.shapes[r, same_xy]) == pytest.approx(abs(a.shapes[r, ia]), rel=1e-3)

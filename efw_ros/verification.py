@@ -7,7 +7,7 @@ direct transient of the full-order finite-element model.
   damping as the closed form, on *all* modes of the full model: C = M Φ diag(2ζω) Φᵀ M (Φ from a
   dense eigensolution, ΦᵀMΦ = I), or C = 0 with ``zeta=0``.
 - Closed form: Eq. 9 with the generalised force N_r = φ_r(c) f(t) (Eq. 10 for a point force) on
-  the first ``n_modes`` modes, each the exact response of a damped oscillator to a sine from rest,
+  the first ``n_modes`` modes from rest (``response.SegmentResponse``, point-force variant),
   summed as w_c = Σ φ_r(c) η_r (Eq. 2).
 
 Point c is the node of largest first-mode displacement (the trailing-edge tip of the paper's wing),
@@ -22,6 +22,8 @@ import numpy as np
 import scipy.linalg
 
 from .errors import InputError, require_finite
+from .response import SegmentResponse
+from .servo import FlapCommand
 
 FORCE_AMPLITUDE = 0.1      # N  (Section 5.3)
 FORCE_FREQUENCY_HZ = 1.0   # f(t) = 0.1 sin(2πt)
@@ -54,19 +56,6 @@ class PointForceCheck:
     def relative_difference(self) -> float:
         """Largest |closed form − full order| over the peak of the full-order response."""
         return self.max_difference / self.peak
-
-
-def sine_response_from_rest(t, omega: float, zeta: float, amplitude: float, omega_f: float) -> np.ndarray:
-    """η(t) of η'' + 2ζωη' + ω²η = amplitude·sin(ω_f t), η(0) = η'(0) = 0, 0 ≤ ζ < 1: steady
-    part X sin(ω_f t − θ) plus the free decay e^{−ζωt}(A cos ω_d t + B sin ω_d t) that cancels it at
-    t = 0 (Eq. 38 with the servo term absent)."""
-    t = np.asarray(t, dtype=float)
-    x = amplitude / math.hypot(omega**2 - omega_f**2, 2.0 * zeta * omega * omega_f)
-    theta = math.atan2(2.0 * zeta * omega * omega_f, omega**2 - omega_f**2)
-    wd = omega * math.sqrt(1.0 - zeta**2)
-    a = x * math.sin(theta)
-    b = (zeta * omega * a - x * omega_f * math.cos(theta)) / wd
-    return x * np.sin(omega_f * t - theta) + np.exp(-zeta * omega * t) * (a * np.cos(wd * t) + b * np.sin(wd * t))
 
 
 def newmark_point_force(k, m, c, dof: int, force, t_end: float, dt: float) -> np.ndarray:
@@ -135,10 +124,9 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
         c = (mphi * (2.0 * zeta * np.sqrt(np.maximum(lam, 0.0)))) @ mphi.T
     w_full = newmark_point_force(fe.K, fe.M, c, dof, force, DURATION, dt)
     t = np.arange(w_full.shape[0]) * dt
-    w_cf = np.zeros_like(t)
-    for r in range(model.n_modes):
-        p = model.shapes[r, node]
-        w_cf += p * sine_response_from_rest(t, model.omega[r], zeta, p * FORCE_AMPLITUDE, omega_f)
+    resp = SegmentResponse(None, FlapCommand.sine(FORCE_AMPLITUDE, FORCE_FREQUENCY_HZ), omega=model.omega,
+                           zeta=np.full(model.n_modes, zeta), generalised_force_coeff=model.shapes[:, node])
+    w_cf = model.shapes[:, node] @ resp.evaluate(t)[resp.eta_rows]
     return PointForceCheck(t=t, w_closed_form=w_cf, w_full_order=w_full, node=node,
                            node_xy=tuple(float(v) for v in model.nodes[node]), n_modes=model.n_modes,
                            zeta=zeta, dt=dt, n_dof=fe.n_free)

@@ -5,17 +5,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
-from efw_ros.verification import newmark_point_force, point_force_check, sine_response_from_rest
+from efw_ros.verification import newmark_point_force, point_force_check
 from efw_ros.wing_config import load_wing_config
-
-
-def test_sine_response_from_rest_matches_numerical_integration():
-    omega, zeta, amp, wf = 16.1, 0.07, 0.37, 2 * math.pi
-    t = np.linspace(0.0, 3.0, 301)
-    sol = solve_ivp(lambda s, y: [y[1], amp * math.sin(wf * s) - 2 * zeta * omega * y[1] - omega**2 * y[0]],
-                    (0.0, 3.0), [0.0, 0.0], t_eval=t, rtol=1e-11, atol=1e-14, method="DOP853")
-    got = sine_response_from_rest(t, omega, zeta, amp, wf)
-    assert np.max(np.abs(got - sol.y[0])) < 1e-9 * np.max(np.abs(sol.y[0]))
 
 
 def test_newmark_matches_numerical_integration_on_a_small_damped_system():

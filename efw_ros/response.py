@@ -112,15 +112,22 @@ def _expm_stack(M: np.ndarray) -> np.ndarray:
     return out
 
 
+def _balanced_schur(A: np.ndarray):
+    """(U, Z, d) with A = D Z U Zᴴ D⁻¹, D = diag(d) a power-of-2 balancing, U upper triangular."""
+    Bm, (d, _) = matrix_balance(A, permute=False, separate=True)
+    U, Z = schur(Bm.astype(complex), output="complex", check_finite=False)
+    return U, Z, d
+
+
 class _Spectral:
-    """y(τ) = C e^{Aτ} x0 as single-pole terms (lam, R) plus cluster blocks (see module docstring)."""
+    """y(τ) = C e^{Aτ} x0 as single-pole terms (lam, R) plus cluster blocks (see module docstring),
+    from a Schur form A = D Z U Zᴴ D⁻¹ (``_balanced_schur``)."""
 
     __slots__ = ("lam", "R", "clusters")
 
-    def __init__(self, A: np.ndarray, C: np.ndarray, x0: np.ndarray, tol: float = CLUSTER_TOL):
-        n = A.shape[0]
-        Bm, (scale, _) = matrix_balance(A, permute=False, separate=True)
-        U, Z = schur(Bm.astype(complex), output="complex", check_finite=False)
+    def __init__(self, U: np.ndarray, Z: np.ndarray, d: np.ndarray, C: np.ndarray, x0: np.ndarray,
+                 tol: float = CLUSTER_TOL):
+        n = U.shape[0]
         labels = _clusters(np.diag(U), tol)
         if len(set(labels.tolist())) < n:
             U, Z, labels = _contiguous(U, Z, labels)
@@ -138,8 +145,8 @@ class _Spectral:
             U[i0:i1, i1:] = 0.0
             Y[:, i1:] += Y[:, i0:i1] @ X
             Yinv[i0:i1, :] -= X @ Yinv[i1:, :]
-        L = (C * scale[None, :]) @ (Z @ Y)
-        w = Yinv @ (Z.conj().T @ (x0 / scale))
+        L = (C * d[None, :]) @ (Z @ Y)
+        w = Yinv @ (Z.conj().T @ (x0 / d))
         single = [i0 for i0, i1 in blocks if i1 - i0 == 1]
         keep = [i for i in single if w[i] != 0.0]
         self.lam = np.diag(U)[keep].copy()
@@ -200,9 +207,15 @@ class SegmentResponse:
 
     # -- construction ------------------------------------------------------------------------
     def _build(self) -> None:
+        """Spectral form per subsystem, sharing the driver's poles exactly.
+
+        Driver G = command generator (+ servo): Schur form once. Mode r: the 2 + n_G system
+        [[M_r, K_r], [0, G]] (M_r the mode, K_r its forcing by the driver) has the Schur form
+        [[T_M, Z_Mᴴ K_r Z_G], [0, U_G]] assembled from the two parts, so every mode sees
+        bitwise the same driver poles, no mode's rows mix with another's, and the terms of equal
+        poles are summed into one column. A mode with zero coupling is a free oscillator."""
         n, cmd = self.n_modes, self.command
         rows = self.n_rows
-        # command generator
         if cmd.is_constant:
             gen_A = np.zeros((1, 1))
             gen_x0 = np.array([cmd.constant_value])
@@ -213,64 +226,81 @@ class SegmentResponse:
             gen_x0 = np.array([cmd.offset, cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)])
             gen_in = np.array([1.0, 1.0, 0.0])          # γ_in = c + s
         ng = gen_A.shape[0]
-        forced = np.nonzero(self.coupling != 0.0)[0]
-        free = np.nonzero(self.coupling == 0.0)[0]
-        ns = 0 if self.force_mode else 2
-        nf = forced.shape[0]
-        N = ng + ns + 2 * nf
-        A = np.zeros((N, N))
-        x0 = np.zeros(N)
-        C = np.zeros((rows, N))
-        A[:ng, :ng] = gen_A
-        x0[:ng] = gen_x0
         if self.force_mode:
-            u = np.zeros(N)
-            u[:ng] = gen_in                             # F(τ) as a row over the state
+            G, xg0, u = gen_A, gen_x0, gen_in           # F(τ) = u·x_G
+            Cg = np.zeros((0, ng))
         else:
             zc, wc = self.servo.zeta_c, self.servo.omega_c
-            g = ng
-            x0[g], x0[g + 1] = self.gamma0, self.gamma_dot0
-            gdd = np.zeros(N)                           # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17)
-            gdd[:ng] = wc * wc * gen_in
-            gdd[g] = -wc * wc
-            gdd[g + 1] = -2.0 * zc * wc
-            A[g, g + 1] = 1.0
-            A[g + 1] = gdd
-            C[ROW_GAMMA, g] = 1.0
-            C[ROW_GAMMA_DOT, g + 1] = 1.0
-            C[ROW_GAMMA_DDOT] = gdd
-            u = gdd
-        for j, r in enumerate(forced):
-            e = ng + ns + 2 * j
-            w, z = self.omega[r], self.zeta[r]
-            A[e, e + 1] = 1.0
-            A[e + 1] = self.coupling[r] * u             # Γ_r γ̈ (Eq. 15) or φ_r F
-            A[e + 1, e] += -w * w
-            A[e + 1, e + 1] += -2.0 * z * w
-            x0[e], x0[e + 1] = self.eta0[r], self.eta_dot0[r]
-            C[3 + r, e] = 1.0
-            C[3 + n + r, e + 1] = 1.0
-        self._y0 = C @ x0
+            N = ng + 2
+            G = np.zeros((N, N))
+            G[:ng, :ng] = gen_A
+            u = np.zeros(N)                             # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17)
+            u[:ng] = wc * wc * gen_in
+            u[ng] = -wc * wc
+            u[ng + 1] = -2.0 * zc * wc
+            G[ng, ng + 1] = 1.0
+            G[ng + 1] = u
+            xg0 = np.concatenate([gen_x0, [self.gamma0, self.gamma_dot0]])
+            Cg = np.zeros((3, N))
+            Cg[ROW_GAMMA, ng] = 1.0
+            Cg[ROW_GAMMA_DOT, ng + 1] = 1.0
+            Cg[ROW_GAMMA_DDOT] = u
+        y0 = np.zeros(rows)
+        y0[:Cg.shape[0]] = Cg @ xg0
+        y0[self.eta_rows] = self.eta0
+        y0[self.eta_dot_rows] = self.eta_dot0
+        self._y0 = y0
+        driver_at_rest = not np.any(xg0 != 0.0)
         parts: List[Tuple[np.ndarray, _Spectral]] = []
-        if np.any(x0 != 0.0):
-            parts.append((np.arange(rows), _Spectral(A, C, x0)))
-        for r in free:                                   # Γ_r = 0: a free oscillator (zero if at rest)
-            x0r = np.array([self.eta0[r], self.eta_dot0[r]])
-            if np.any(x0r != 0.0):
-                w, z = self.omega[r], self.zeta[r]
-                Ar = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-                parts.append((np.array([3 + r, 3 + n + r]), _Spectral(Ar, np.eye(2), x0r)))
-        lam = [p.lam for _, p in parts]
-        R = []
+        if not driver_at_rest:
+            Ug, Zg, dg = _balanced_schur(G)
+            if Cg.shape[0]:
+                parts.append((np.arange(3), _Spectral(Ug, Zg, dg, Cg, xg0)))
+        nG = G.shape[0]
+        for r in range(n):
+            w, z, g = self.omega[r], self.zeta[r], self.coupling[r]
+            xm0 = np.array([self.eta0[r], self.eta_dot0[r]])
+            idx = np.array([3 + r, 3 + n + r])
+            forced = g != 0.0 and not driver_at_rest
+            if not forced and not np.any(xm0 != 0.0):
+                continue                                 # at rest and unforced: η_r ≡ 0 exactly
+            dm = np.array([1.0, 2.0 ** round(math.log2(w))])
+            Mh = np.array([[0.0, dm[1]], [-w * w / dm[1], -2.0 * z * w]])
+            Tm, Zm = schur(Mh.astype(complex), output="complex", check_finite=False)
+            if not forced:
+                parts.append((idx, _Spectral(Tm, Zm, dm, np.eye(2), xm0)))
+                continue
+            K = np.zeros((2, nG))
+            K[1] = g * u                                 # Γ_r γ̈ (Eq. 15) or φ_r F
+            Kh = (K / dm[:, None]) * dg[None, :]
+            U = np.zeros((2 + nG, 2 + nG), dtype=complex)
+            U[:2, :2] = Tm
+            U[:2, 2:] = Zm.conj().T @ Kh @ Zg
+            U[2:, 2:] = Ug
+            Zr = np.zeros_like(U)
+            Zr[:2, :2] = Zm
+            Zr[2:, 2:] = Zg
+            Cr = np.zeros((2, 2 + nG))
+            Cr[0, 0] = Cr[1, 1] = 1.0
+            parts.append((idx, _Spectral(U, Zr, np.concatenate([dm, dg]), Cr, np.concatenate([xm0, xg0]))))
+        # one column per distinct pole (driver poles are bitwise shared between the subsystems)
+        col = {}
+        lam: List[complex] = []
+        for _, p in parts:
+            for v in p.lam:
+                if v not in col:
+                    col[v] = len(lam)
+                    lam.append(v)
+        R = np.zeros((rows, len(lam)), dtype=complex)
         self._clusters = []
         for idx, p in parts:
-            Rg = np.zeros((rows, p.lam.shape[0]), dtype=complex)
-            Rg[idx] = p.R
-            R.append(Rg)
-            for lam_bar, Nc, Lc, wc_ in p.clusters:
-                self._clusters.append((idx, (lam_bar, Nc, Lc, wc_)))
-        self.poles = np.concatenate(lam) if lam else np.zeros(0, dtype=complex)
-        self.residues = np.concatenate(R, axis=1) if R else np.zeros((rows, 0), dtype=complex)
+            cols = np.array([col[v] for v in p.lam], dtype=int)
+            if cols.size:
+                np.add.at(R, (idx[:, None], cols[None, :]), p.R)
+            for cl in p.clusters:
+                self._clusters.append((idx, cl))
+        self.poles = np.array(lam, dtype=complex)
+        self.residues = R
 
     # -- evaluation --------------------------------------------------------------------------
     def evaluate(self, tau) -> np.ndarray:

@@ -3,6 +3,7 @@ segment and output topics, and ``run_node`` (start, spin, clean exit on SIGINT/S
 status 2 with one clear logged line on bad parameters)."""
 from __future__ import annotations
 
+import math
 import sys
 from typing import Callable, Optional, Sequence
 
@@ -16,7 +17,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 from .errors import InputError
 
-__all__ = ["declare", "segment_qos", "output_qos", "run_node", "SetParametersResult"]
+__all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "continued_command", "run_node",
+           "SetParametersResult"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -69,6 +71,18 @@ def output_qos(kind: str = "reliable") -> QoSProfile:
     if kind == "sensor_data":
         return qos_profile_sensor_data
     raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")
+
+
+def continued_command(command, elapsed_ns: int):
+    """The same input γ_in(t) as ``command`` re-expressed from a start ``elapsed_ns`` later (a
+    sine's phase advanced by 2πf·τ): a new segment with it does not restart the sine."""
+    from .servo import FlapCommand
+    if command.amplitude == 0.0 or command.frequency_hz == 0.0:
+        return command
+    cycles = math.fmod(command.frequency_hz * (int(elapsed_ns) * 1e-9), 1.0)
+    phase = math.fmod(command.phase + 2.0 * math.pi * cycles, 2.0 * math.pi)
+    return FlapCommand(offset=command.offset, amplitude=command.amplitude,
+                       frequency_hz=command.frequency_hz, phase=phase)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,179 @@
+"""servo_node: the flap servo (Eq. 17) as a ROS 2 node.
+
+Commands (``flap_angle_cmd`` std_msgs/Float64 [rad]: hold/step; ``flap_sine_cmd``
+std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine from its arrival,
+phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
+from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
+the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
+transient-local, depth 1; encoding in ``ros_messages``). Topics, parameters and QoS:
+docs/nodes.md.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from .errors import InputError
+from .node_params import (SetParametersResult, continued_command, declare, output_qos, run_node,
+                          segment_qos)
+from .ros_messages import encode_segment, joint_state
+from .servo import FlapCommand, Servo
+from .timeline import Timeline
+
+NODE_NAME = "servo_node"
+_EMPTY = np.zeros(0)
+
+
+class ServoNode(Node):
+    """Thin ROS wrapper around a servo-only ``Timeline`` (no modes)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        p = {}
+        p["zeta_c"] = declare(self, "zeta_c", 0.5, "servo damping ratio ζ_c of Eq. 17 [-] (live)", low=0.0, high=10.0)
+        p["omega_c"] = declare(self, "omega_c", 6.0, "servo natural frequency ω_c of Eq. 17 [rad/s] (live)",
+                               low=0.01, high=10000.0)
+        p["max_angle"] = declare(self, "max_angle", 1.5, "largest accepted |flap angle| of a command [rad] (live)",
+                                 low=0.0, high=math.pi)
+        p["max_frequency_hz"] = declare(self, "max_frequency_hz", 20.0,
+                                        "largest accepted sine frequency [Hz] (live)", low=0.0, high=1000.0)
+        p["initial_angle"] = declare(self, "initial_angle", 0.0, "flap angle held at start, at rest [rad] (restart)",
+                                     low=-math.pi, high=math.pi, read_only=True)
+        p["joint_name"] = declare(self, "joint_name", "flap", "JointState name of the flap joint (restart)",
+                                  read_only=True)
+        p["publish_rate_hz"] = declare(self, "publish_rate_hz", 200.0, "joint_states rate [Hz] (restart)",
+                                       low=0.1, high=10000.0, read_only=True)
+        self._max_angle = p["max_angle"]
+        self._max_frequency_hz = p["max_frequency_hz"]
+        self._joint_name = p["joint_name"]
+        if not p["joint_name"]:
+            raise InputError("joint_name", "must not be empty")
+        if abs(p["initial_angle"]) > self._max_angle:
+            raise InputError("initial_angle", f"|{p['initial_angle']}| exceeds max_angle {self._max_angle}")
+
+        servo = Servo(zeta_c=p["zeta_c"], omega_c=p["omega_c"])
+        self._command = FlapCommand.hold(p["initial_angle"])
+        t0 = self._now_ns()
+        self._command_t0_ns = t0
+        self._timeline = self._new_timeline(servo, t0, p["initial_angle"], 0.0, self._command)
+        self._last_ns = t0
+
+        self._segment_pub = self.create_publisher(Float64MultiArray, "servo/segment", segment_qos())
+        self._joint_pub = self.create_publisher(JointState, "joint_states", output_qos("reliable"))
+        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, 10)
+        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, 10)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._publish_segment(self._timeline.segment_at(t0))
+        self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
+        self.get_logger().info(
+            f"servo ζ_c={servo.zeta_c} ω_c={servo.omega_c} rad/s holding {p['initial_angle']} rad; "
+            f"joint_states at {p['publish_rate_hz']} Hz")
+
+    # -- core glue -----------------------------------------------------------------------------
+    @staticmethod
+    def _new_timeline(servo, t0_ns, gamma0, gamma_dot0, command):
+        return Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
+                        initial_command=command, max_segments=4)
+
+    def _now_ns(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def _time(self) -> int:
+        """Node-clock time; after a jump back the timeline is re-based there (state carried over)."""
+        t = self._now_ns()
+        if t < self._last_ns:
+            st = self._timeline.state(self._last_ns)
+            self.get_logger().warning(
+                f"clock jumped back from {self._last_ns} ns to {t} ns: the servo state "
+                f"(γ={float(st.gamma):.6g} rad) carries over to the new time")
+            self._command = continued_command(self._command, self._last_ns - self._command_t0_ns)
+            self._command_t0_ns = t
+            self._timeline = self._new_timeline(self._timeline.segment_at(self._last_ns).servo, t,
+                                                float(st.gamma), float(st.gamma_dot), self._command)
+            self._publish_segment(self._timeline.segment_at(t))
+        self._last_ns = t
+        return t
+
+    def _start(self, command, servo=None):
+        """New segment now: ``command``, or the current command continued (``command`` None)."""
+        t = self._time()
+        if command is None:
+            command = continued_command(self._command, t - self._command_t0_ns)
+        seg = self._timeline.command(t, command, servo)
+        self._command = command
+        self._command_t0_ns = t
+        self._publish_segment(seg)
+
+    def _publish_segment(self, seg):
+        self._segment_pub.publish(encode_segment(seg))
+
+    def _tick(self):
+        t = self._time()
+        st = self._timeline.state(t)
+        self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
+
+    # -- commands ------------------------------------------------------------------------------
+    def _reject(self, topic: str, reason: str):
+        self.get_logger().warning(f"{topic} rejected: {reason}; command unchanged")
+
+    def _on_angle(self, msg):
+        a = float(msg.data)
+        if not math.isfinite(a):
+            return self._reject("flap_angle_cmd", f"angle {a} is not finite")
+        if abs(a) > self._max_angle:
+            return self._reject("flap_angle_cmd", f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
+        self._start(FlapCommand.hold(a))
+
+    def _on_sine(self, msg):
+        d = [float(v) for v in msg.data]
+        if len(d) not in (2, 3):
+            return self._reject("flap_sine_cmd", f"expected [amplitude_rad, frequency_hz] or "
+                                                 f"[amplitude_rad, frequency_hz, offset_rad], got {len(d)} values")
+        if not all(math.isfinite(v) for v in d):
+            return self._reject("flap_sine_cmd", f"values {d} are not all finite")
+        amplitude, frequency_hz = d[0], d[1]
+        offset = d[2] if len(d) == 3 else 0.0
+        if amplitude < 0:
+            return self._reject("flap_sine_cmd", f"amplitude {amplitude} rad is negative")
+        if frequency_hz < 0 or frequency_hz > self._max_frequency_hz:
+            return self._reject("flap_sine_cmd", f"frequency {frequency_hz} Hz outside [0, {self._max_frequency_hz}] Hz")
+        if abs(offset) + amplitude > self._max_angle:
+            return self._reject("flap_sine_cmd", f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
+                                                 f"max_angle {self._max_angle} rad")
+        self._start(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
+
+    # -- live parameters -----------------------------------------------------------------------
+    def _check_parameters(self, params):
+        """Refuse a live change that leaves the servo invalid (ranges are checked by rclpy from
+        the descriptors before this runs)."""
+        for prm in params:
+            if prm.name in ("zeta_c", "omega_c"):
+                v = prm.value
+                if not isinstance(v, float) or not math.isfinite(v):
+                    return SetParametersResult(successful=False, reason=f"{prm.name} must be a finite double")
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        names = {p.name: p.value for p in params}
+        if "max_angle" in names:
+            self._max_angle = float(names["max_angle"])
+        if "max_frequency_hz" in names:
+            self._max_frequency_hz = float(names["max_frequency_hz"])
+        if "zeta_c" in names or "omega_c" in names:
+            servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
+            self._start(None, servo)
+            self.get_logger().info(f"servo changed to ζ_c={servo.zeta_c}, ω_c={servo.omega_c} rad/s: new segment")
+
+
+def main(args=None) -> int:
+    return run_node(ServoNode, NODE_NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Message conversions (efw_ros.ros_messages, node_params.continued_command) against literal
+values, rclpy's serialisation and the rosbags decoder."""
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from efw_ros.errors import InputError
+from efw_ros.node_params import continued_command
+from efw_ros.ros_messages import (SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, encode_segment,
+                                  joint_state, point_cloud, segment_from_values, stamp_ns, time_msg)
+from efw_ros.servo import FlapCommand, Servo
+
+T0 = 1_797_135_364_410_686_665  # ns: a present-day ROS time, beyond float64's exact integers
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _segment():
+    return ServoSegment(T0, FlapCommand.sine(0.25, 3.5, offset=-0.125, phase=0.75), Servo(0.5, 6.0), 0.0625, -1.5)
+
+
+def test_time_msg_is_exact_and_inverts():
+    m = time_msg(T0)
+    assert (m.sec, m.nanosec) == (1_797_135_364, 410_686_665)
+    assert stamp_ns(m) == T0
+    assert float(T0) != T0  # the reason the stamp is kept as integers
+    with pytest.raises(InputError, match="stamp"):
+        time_msg(-1)
+
+
+def test_segment_encoding_layout_and_values():
+    msg = encode_segment(_segment())
+    assert SEGMENT_LABEL == "t0_sec,t0_nanosec,offset,amplitude,frequency_hz,phase,zeta_c,omega_c,gamma0,gamma_dot0"
+    assert len(msg.layout.dim) == 1
+    assert msg.layout.dim[0].label == SEGMENT_LABEL
+    assert msg.layout.dim[0].size == 10 and msg.layout.dim[0].stride == 10
+    assert msg.layout.data_offset == 0
+    assert list(msg.data) == [1_797_135_364.0, 410_686_665.0, -0.125, 0.25, 3.5, 0.75, 0.5, 6.0, 0.0625, -1.5]
+
+
+def test_segment_round_trip_through_rclpy_and_rosbags_is_exact():
+    seg = _segment()
+    raw = serialize_message(encode_segment(seg))
+    back = decode_segment(deserialize_message(raw, Float64MultiArray))
+    assert back == seg and back.t0_ns == T0
+    bag_msg = TYPESTORE.deserialize_cdr(raw, "std_msgs/msg/Float64MultiArray")
+    assert isinstance(bag_msg.data, np.ndarray)
+    assert decode_segment(bag_msg) == seg
+
+
+def test_segment_decode_rejects_foreign_layouts_and_values():
+    good = encode_segment(_segment())
+    wrong_label = encode_segment(_segment())
+    wrong_label.layout.dim = [MultiArrayDimension(label="x", size=10, stride=10)]
+    with pytest.raises(InputError, match="servo/segment"):
+        decode_segment(wrong_label)
+    short = Float64MultiArray(layout=good.layout, data=list(good.data)[:9])
+    with pytest.raises(InputError, match="expected 10 values"):
+        decode_segment(short)
+    values = list(good.data)
+    for i, bad, field in ((8, math.nan, "gamma0"), (1, 1e9, "t0"), (0, 1.5, "t0"), (0, -1.0, "t0"),
+                          (3, -0.1, "amplitude"), (7, 0.0, "omega_c")):
+        v = list(values)
+        v[i] = bad
+        with pytest.raises(InputError, match=field):
+            segment_from_values(v)
+
+
+def test_joint_state_fields():
+    m = joint_state(T0, ("flap",), [0.125], [-2.0])
+    assert stamp_ns(m.header.stamp) == T0
+    assert list(m.name) == ["flap"] and list(m.position) == [0.125] and list(m.velocity) == [-2.0]
+    assert len(m.effort) == 0
+    back = deserialize_message(serialize_message(m), JointState)
+    assert list(back.position) == [0.125] and list(back.velocity) == [-2.0]
+
+
+def test_point_cloud_layout_and_bytes():
+    xyz = np.array([[0.0, -0.5, 0.25], [-0.3, 1e-3, -7.5]])
+    w = np.array([1e-4, -2.0])
+    m = point_cloud(T0, "wing_hinge", xyz, w)
+    assert isinstance(m, PointCloud2)
+    assert [(f.name, f.offset, f.datatype, f.count) for f in m.fields] == [
+        ("x", 0, PointField.FLOAT32, 1), ("y", 4, PointField.FLOAT32, 1),
+        ("z", 8, PointField.FLOAT32, 1), ("w", 12, PointField.FLOAT32, 1)]
+    assert (m.height, m.width, m.point_step, m.row_step) == (1, 2, 16, 32)
+    assert m.is_dense is True and m.is_bigendian is False
+    assert m.header.frame_id == "wing_hinge" and stamp_ns(m.header.stamp) == T0
+    expected = np.array([[0.0, -0.5, 0.25, 1e-4], [-0.3, 1e-3, -7.5, -2.0]], dtype="<f4").tobytes()
+    assert bytes(m.data) == expected
+    back = deserialize_message(serialize_message(m), PointCloud2)
+    np.testing.assert_array_equal(cloud_array(back), np.frombuffer(expected, "<f4").reshape(2, 4))
+    bag = TYPESTORE.deserialize_cdr(serialize_message(m), "sensor_msgs/msg/PointCloud2")
+    np.testing.assert_array_equal(cloud_array(bag), np.frombuffer(expected, "<f4").reshape(2, 4))
+    with pytest.raises(InputError, match="points"):
+        point_cloud(T0, "f", xyz, w[:1])
+
+
+def test_continued_command_keeps_the_input_signal():
+    """γ_in(t) of the continued command from t1 equals the original's at the same absolute time."""
+    cmd = FlapCommand.sine(0.3, 7.25, offset=0.1, phase=0.4)
+    elapsed = 123_456_789_012  # ns: 123 s into the sine
+    new = continued_command(cmd, elapsed)
+    tau = np.linspace(0.0, 1.0, 101)
+    # the original written out: offset + a sin(2π f (τ + elapsed) + φ)
+    ref = 0.1 + 0.3 * np.sin(2 * np.pi * 7.25 * (tau + elapsed * 1e-9) + 0.4)
+    np.testing.assert_allclose(new.angle(tau), ref, atol=1e-11)
+    assert 0.0 <= new.phase < 2 * np.pi
+    hold = FlapCommand.hold(0.2)
+    assert continued_command(hold, elapsed) == hold

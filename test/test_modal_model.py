@@ -175,3 +175,12 @@ def test_cached_solve(small_cfg, small, tmp_path, monkeypatch):
     monkeypatch.setenv("EFW_CACHE_DIR", str(tmp_path / "env"))
     modal_model_for(small_cfg)
     assert (tmp_path / "env" / path.name).is_file()
+
+
+def test_plot_mode_shapes(small, tmp_path, config_dir):
+    from efw_ros.plotting import plot_mode_shapes
+    p = plot_mode_shapes(small, tmp_path / "fig" / "modes.png", n_modes=4)
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(InputError) as exc:  # tables carry no shapes
+        plot_mode_shapes(load_modal_model(config_dir / "paper_modes.yaml"), tmp_path / "x.png")
+    assert exc.value.field == "modal_model"

@@ -25,7 +25,6 @@ value is positive. Γ_r = φ_rᵀ M r (Eq. 16) with r the rigid rotation about t
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 

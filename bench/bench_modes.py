@@ -55,7 +55,7 @@ def main(argv=None):
         results[(ns, nc)] = (fem, ccx)
         rows.append((f"{ns}x{nc}", fem.nodes.shape[0], t_fem, t_ccx))
 
-    print(f"Modal solve, {n} out-of-plane modes (ccx asks for {n + calculix._extra_modes(n)} eigenpairs)")
+    print(f"Modal solve, {n} out-of-plane modes (ccx asks for {calculix.eigenpairs_requested(n)} eigenpairs)")
     print(f"{'mesh':>8} {'FE nodes':>9} {'efw_ros [s]':>12} {'ccx [s]':>9} {'ccx/efw_ros':>12}")
     for mesh, nn, tf, tc in rows:
         ratio = tc / tf if tc == tc else float("nan")

@@ -38,9 +38,10 @@ from .errors import InputError
 from .modal_model import ModalModel
 from .wing_config import WingConfig
 
-#: Extra eigenpairs asked of *FREQUENCY beyond the wanted out-of-plane modes (room for in-plane ones).
-def _extra_modes(n: int) -> int:
-    return max(5, n // 2)
+def eigenpairs_requested(n_modes: int) -> int:
+    """Eigenpairs a deck asks of *FREQUENCY to find ``n_modes`` out-of-plane modes: a margin of
+    max(5, n/2) for the in-plane modes in between."""
+    return int(n_modes) + max(5, int(n_modes) // 2)
 
 
 class CalculixError(OSError):
@@ -147,7 +148,7 @@ def write_frequency_deck(cfg: WingConfig, path, n_modes: Optional[int] = None) -
         out += ["*NSET, NSET=PINNED"] + _lines(pinned)
         bc.append("PINNED, 1, 3")
     out += bc
-    out += ["*STEP", "*FREQUENCY", str(int(n_modes) + _extra_modes(int(n_modes))),
+    out += ["*STEP", "*FREQUENCY", str(eigenpairs_requested(n_modes)),
             "*NODE FILE, OUTPUT=2D", "U",
             "*EL PRINT, ELSET=EALL, TOTALS=ONLY", "EMAS",
             "*END STEP"]

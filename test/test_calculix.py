@@ -156,8 +156,8 @@ def test_ccx_frequencies_and_gim_vs_paper_tables(ccx_run):
     paper = PAPER_F[PAPER_OUT_OF_PLANE]
     rel = f / paper - 1.0
     assert np.sqrt(np.mean(rel ** 2)) < 0.01            # measured rms 0.6 %
-    assert np.max(np.abs(rel)) < 0.015                  # measured max 1.0 % (mode 9)
-    assert np.max(np.abs(np.abs(m.gim[:9]) - np.abs(PAPER_GIM[PAPER_OUT_OF_PLANE]))) < 0.0015
+    assert np.max(np.abs(rel)) < 0.015                  # measured max 0.76 % (mode 2)
+    assert np.max(np.abs(np.abs(m.gim[:9]) - np.abs(PAPER_GIM[PAPER_OUT_OF_PLANE]))) < 0.0015   # measured 0.00081 (mode 2)
     assert m.gim[0] == pytest.approx(0.1837, abs=2e-4)  # the fundamental, sign included
 
 

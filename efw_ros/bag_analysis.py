@@ -1,0 +1,620 @@
+"""Offline analysis of a recorded run (no ROS import): read a rosbag2 bag (mcap or sqlite3, written
+by ``efw record`` or by ``ros2 bag record``) with ``rosbags`` and the Jazzy typestore, decode the
+efw_ros topics, re-evaluate the closed form at the recorded stamps from the recorded
+``servo/segment`` messages and the modal model, and write the paper's scenario figures:
+
+- ``demo_flap_angle.png``      commanded γ_in and servo output γ (Fig. 4)
+- ``demo_node_histories.png``  elastic displacement w of sample nodes (Fig. 9–10)
+- ``demo_first_cycle.png``     the wing at nine instants of the first flapping cycle (Fig. 12)
+- ``demo_wing.gif``            the whole run, animated (≤ 100 frames)
+- ``report.md``                message counts, key numbers, re-evaluation differences
+
+Re-evaluation replays the segments the way ``wing_node`` chains them: the first segment starts a
+``Timeline`` with the modes at rest; each next segment continues it at its t0 when its (γ0, γ̇0)
+match the timeline's state there, else the timeline restarts from the segment's servo state with
+the modal state carried over.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import InputError
+
+NS = 1e-9
+TOPICS = ("joint_states", "servo/segment", "wing/points", "wing/modal_state", "flap_angle_cmd", "flap_sine_cmd")
+TYPES = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "servo/segment": "std_msgs/msg/Float64MultiArray",
+    "wing/points": "sensor_msgs/msg/PointCloud2",
+    "wing/modal_state": "sensor_msgs/msg/JointState",
+    "flap_angle_cmd": "std_msgs/msg/Float64",
+    "flap_sine_cmd": "std_msgs/msg/Float64MultiArray",
+}
+GAMMA_TOL = 1e-9      # rad: segment continuity, as wing_node
+GAMMA_DOT_TOL = 1e-7  # rad/s
+MAX_GIF_FRAMES = 100
+
+
+@dataclass
+class Recording:
+    """The efw_ros content of a bag. Times are integer ns: ``*_t_ns`` the message stamps (the
+    exact evaluation times of the nodes), ``*_recv_ns`` the bag's receive stamps."""
+
+    path: Path
+    storage: str
+    counts: Dict[str, int]                     # every topic of the bag -> messages
+    topic_names: Dict[str, str]                # efw name -> topic in the bag
+    bag_start_ns: int = 0
+    bag_end_ns: int = 0
+    joint_t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    gamma: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gamma_dot: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    segments: list = field(default_factory=list)             # [(recv_ns, ServoSegment)]
+    points_t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 4), np.float32))
+    points_frame: str = ""
+    modal_t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    eta: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    eta_dot: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    angle_cmds: list = field(default_factory=list)           # [(recv_ns, angle)]
+    sine_cmds: list = field(default_factory=list)            # [(recv_ns, [amplitude, frequency_hz, offset])]
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.points.shape[1]) if self.points.ndim == 3 else 0
+
+
+def _find_topic(names: Sequence[str], efw_name: str) -> Optional[str]:
+    """'/name' if present, else the single topic ending in '/name' (a namespaced run)."""
+    fq = "/" + efw_name
+    if fq in names:
+        return fq
+    ends = [n for n in names if n.endswith(fq)]
+    return ends[0] if len(ends) == 1 else None
+
+
+def read_bag(path) -> Recording:
+    """Read and decode the efw_ros topics of the bag at ``path`` (a rosbag2 directory, or its
+    metadata.yaml). Bad input raises InputError('bag', ...)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from .ros_messages import cloud_array, decode_segment, stamp_ns
+
+    p = Path(path)
+    if p.name == "metadata.yaml":
+        p = p.parent
+    if not p.exists():
+        raise InputError("bag", f"no such bag: {p}")
+    if not (p / "metadata.yaml").is_file():
+        raise InputError("bag", f"{p} is not a rosbag2 bag directory (no metadata.yaml)")
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        reader = AnyReader([p], default_typestore=typestore)
+        reader.open()
+    except Exception as exc:
+        raise InputError("bag", f"cannot read {p}: {' '.join(str(exc).split())}") from None
+    try:
+        conns = list(reader.connections)
+        names = sorted({c.topic for c in conns})
+        counts = {t: 0 for t in names}
+        for c in conns:
+            counts[c.topic] += int(c.msgcount)
+        found = {}
+        for efw in TOPICS:
+            t = _find_topic(names, efw)
+            if t is None:
+                continue
+            types = {c.msgtype for c in conns if c.topic == t}
+            if types != {TYPES[efw]}:
+                raise InputError("bag", f"topic {t} has type {sorted(types)}, expected {TYPES[efw]}")
+            found[efw] = t
+        if not found:
+            raise InputError("bag", f"{p} holds none of the efw_ros topics {list(TOPICS)} (topics: {names})")
+        storage = "mcap" if any(f.suffix == ".mcap" for f in p.iterdir()) else "sqlite3"
+        rec = Recording(path=p, storage=storage, counts=counts, topic_names=found,
+                        bag_start_ns=int(reader.start_time), bag_end_ns=int(reader.end_time))
+        by_topic = {v: k for k, v in found.items()}
+        wanted = [c for c in conns if c.topic in by_topic]
+        joint, clouds, modal = [], [], []
+        frame = ""
+        mode_names: Optional[list] = None
+        for conn, t_recv, raw in reader.messages(connections=wanted):
+            efw = by_topic[conn.topic]
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as exc:
+                raise InputError("bag", f"cannot decode a {conn.msgtype} message on {conn.topic}: {exc}") from None
+            if efw == "joint_states":
+                if "flap" in list(msg.name) or len(msg.name) == 1:
+                    i = list(msg.name).index("flap") if "flap" in list(msg.name) else 0
+                    joint.append((stamp_ns(msg.header.stamp), float(msg.position[i]),
+                                  float(msg.velocity[i]) if len(msg.velocity) > i else math.nan))
+            elif efw == "servo/segment":
+                rec.segments.append((int(t_recv), decode_segment(msg)))
+            elif efw == "wing/points":
+                clouds.append((stamp_ns(msg.header.stamp), cloud_array(msg).astype(np.float32)))
+                frame = str(msg.header.frame_id)
+            elif efw == "wing/modal_state":
+                names_m = list(msg.name)
+                if mode_names is None:
+                    mode_names = names_m
+                if names_m == mode_names:
+                    modal.append((stamp_ns(msg.header.stamp), np.array(msg.position, float),
+                                  np.array(msg.velocity, float)))
+            elif efw == "flap_angle_cmd":
+                rec.angle_cmds.append((int(t_recv), float(msg.data)))
+            elif efw == "flap_sine_cmd":
+                rec.sine_cmds.append((int(t_recv), [float(v) for v in msg.data]))
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError("bag", f"cannot read {p}: {' '.join(str(exc).split())}") from None
+    finally:
+        reader.close()
+    if joint:
+        joint.sort(key=lambda r: r[0])
+        rec.joint_t_ns = np.array([r[0] for r in joint], np.int64)
+        rec.gamma = np.array([r[1] for r in joint])
+        rec.gamma_dot = np.array([r[2] for r in joint])
+    if clouds:
+        clouds.sort(key=lambda r: r[0])
+        n = {c[1].shape[0] for c in clouds}
+        if len(n) != 1:
+            raise InputError("bag", f"wing/points changes its number of points during the run: {sorted(n)}")
+        rec.points_t_ns = np.array([c[0] for c in clouds], np.int64)
+        rec.points = np.stack([c[1] for c in clouds])
+        rec.points_frame = frame
+    if modal:
+        modal.sort(key=lambda r: r[0])
+        rec.modal_t_ns = np.array([m[0] for m in modal], np.int64)
+        rec.eta = np.stack([m[1] for m in modal])
+        rec.eta_dot = np.stack([m[2] for m in modal])
+    rec.segments.sort(key=lambda s: (s[1].t0_ns, s[0]))
+    return rec
+
+
+# -- re-evaluation -----------------------------------------------------------------------------
+def _starts_at_rest(seg) -> bool:
+    c = seg.command
+    return seg.gamma_dot0 == 0.0 and c.is_constant and c.constant_value == seg.gamma0
+
+
+def unique_segments(rec: Recording) -> list:
+    """The recorded segments, one per t0 (a segment received twice, e.g. transient-local history
+    on a restart, counts once; at equal t0 the later one wins, as in the Timeline)."""
+    out = {}
+    for _, seg in rec.segments:
+        out[seg.t0_ns] = seg
+    return [out[k] for k in sorted(out)]
+
+
+def replay_timeline(segments: Sequence, model):
+    """The Timeline wing_node builds from ``segments`` (module docstring)."""
+    from .timeline import Timeline
+    if not segments:
+        raise InputError("bag", "no servo/segment messages: nothing to re-evaluate (record servo/segment from the start)")
+
+    def start(seg, eta0=None, eta_dot0=None):
+        return Timeline(seg.servo, model.omega, model.zeta, model.gim, t0_ns=seg.t0_ns, gamma0=seg.gamma0,
+                        gamma_dot0=seg.gamma_dot0, eta0=eta0, eta_dot0=eta_dot0, initial_command=seg.command)
+
+    tl = start(segments[0])
+    restarts = []
+    pieces = [tl]
+    for seg in segments[1:]:
+        st = tl.state(seg.t0_ns)
+        if (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
+                and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
+            tl.command(seg.t0_ns, seg.command, seg.servo)
+        else:
+            restarts.append(seg.t0_ns)
+            tl = start(seg, np.array(st.eta, float), np.array(st.eta_dot, float))
+            pieces.append(tl)
+    return _Pieces(pieces, restarts)
+
+
+class _Pieces:
+    """Timelines one after another (a restart begins a new one); ``evaluate`` like Timeline's."""
+
+    def __init__(self, timelines, restarts):
+        self.timelines = timelines
+        self.restarts = restarts
+        self.starts = np.array([t.segments[0].t0_ns for t in timelines], np.int64)
+
+    @property
+    def segments(self):
+        return [s for t in self.timelines for s in t.segments]
+
+    def evaluate(self, t_ns):
+        t = np.asarray(t_ns, np.int64)
+        k = np.searchsorted(self.starts, t, side="right") - 1
+        if t.size and k.min() < 0:
+            raise InputError("bag", f"a message at {int(t[k < 0][0])} ns predates the first servo segment")
+        n = self.timelines[0].n_modes
+        y = np.empty((3 + 2 * n, t.size))
+        for i in np.unique(k):
+            sel = k == i
+            y[:, sel] = self.timelines[i].evaluate(t[sel])[0]
+        return y
+
+
+def check_model(rec: Recording, model) -> None:
+    """The modal model must be the wing node's: same node count (and x positions), same modes."""
+    if model.shapes is None or model.nodes is None:
+        raise InputError("modes", "the modal model has no mode shapes and nodes")
+    if rec.n_nodes and rec.n_nodes != model.n_nodes:
+        raise InputError("config", f"the bag's wing/points have {rec.n_nodes} points but the modal model "
+                                   f"has {model.n_nodes} nodes: pass the wing node's --config/--modes")
+    if rec.eta.size and rec.eta.shape[1] != model.n_modes:
+        raise InputError("n_modes", f"the bag's wing/modal_state has {rec.eta.shape[1]} modes, the model "
+                                    f"{model.n_modes}: pass --n-modes {rec.eta.shape[1]}")
+
+
+@dataclass
+class Reevaluation:
+    """Largest |recorded − closed form| at the recorded stamps."""
+
+    points_xyz: float = math.nan     # m, over every point and coordinate
+    points_w: float = math.nan       # m
+    gamma: float = math.nan          # rad (joint_states)
+    gamma_dot: float = math.nan      # rad/s
+    eta: float = math.nan            # wing/modal_state
+    eta_rel: float = math.nan        # over max |η|
+    restarts: int = 0
+
+
+def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) from Timeline rows ``y`` (Eq. 58–62), the way
+    wing_node computes them."""
+    from .kinematics import deformed_positions, elastic_displacement
+    n = model.n_modes
+    eta = y[3:3 + n]
+    xyz = np.empty((y.shape[1], model.n_nodes, 3))
+    w_all = np.empty((y.shape[1], model.n_nodes))
+    for k in range(y.shape[1]):
+        w = elastic_displacement(model.shapes, eta[:, k])
+        xyz[k] = deformed_positions(model.nodes, w, float(y[0, k]), frame="rep103")
+        w_all[k] = w
+    return xyz, w_all
+
+
+def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
+    pieces = replay_timeline(unique_segments(rec), model) if pieces is None else pieces
+    out = Reevaluation(restarts=len(pieces.restarts))
+    n = model.n_modes
+    if rec.joint_t_ns.size:
+        y = pieces.evaluate(rec.joint_t_ns)
+        out.gamma = float(np.max(np.abs(y[0] - rec.gamma)))
+        out.gamma_dot = float(np.nanmax(np.abs(y[1] - rec.gamma_dot)))
+    if rec.modal_t_ns.size:
+        y = pieces.evaluate(rec.modal_t_ns)
+        d = np.abs(y[3:3 + n].T - rec.eta)
+        out.eta = float(np.max(d))
+        out.eta_rel = out.eta / max(float(np.max(np.abs(rec.eta))), 1e-300)
+    if rec.points_t_ns.size:
+        y = pieces.evaluate(rec.points_t_ns)
+        xyz, w = closed_form_points(model, y)
+        out.points_xyz = float(np.max(np.abs(xyz - rec.points[:, :, :3])))
+        out.points_w = float(np.max(np.abs(w - rec.points[:, :, 3])))
+    return out
+
+
+# -- key numbers -------------------------------------------------------------------------------
+def sample_nodes(model) -> Dict[str, int]:
+    """Leading-edge tip, trailing-edge tip and the mid-span mid-chord node (node order of
+    docs/architecture.md)."""
+    if model.grid is not None:
+        ns, nc = model.grid
+    else:
+        nc = int(np.sum(np.isclose(model.nodes[:, 1], model.nodes[0, 1]))) - 1
+        ns = model.n_nodes // (nc + 1) - 1
+    return {"LE tip": ns * (nc + 1), "TE tip": ns * (nc + 1) + nc, "mid-span": (ns // 2) * (nc + 1) + nc // 2}
+
+
+def scenario_start_ns(segments: Sequence) -> int:
+    """t0 of the first commanded segment (the first that is not the servo's initial hold at rest)."""
+    for seg in segments:
+        if not _starts_at_rest(seg):
+            return int(seg.t0_ns)
+    return int(segments[0].t0_ns) if segments else 0
+
+
+@dataclass
+class KeyNumbers:
+    """Key numbers of a run, from the recorded wing/points (w = 4th field)."""
+
+    t_ref_ns: int
+    peak_w: float            # largest |w| over all nodes and samples [m], signed
+    peak_node: int
+    peak_t: float            # s after t_ref
+    tip_peak_w: float        # TE tip, signed [m]
+    tip_peak_t: float
+    residual_tip_w: float    # TE tip w at the last sample [m]
+    residual_max_w: float    # largest |w| over nodes at the last sample [m]
+    end_t: float
+    sample_peaks: Dict[str, Tuple[float, float]]   # name -> (signed peak w, t)
+
+
+def key_numbers(t_ns: np.ndarray, w: np.ndarray, nodes: Dict[str, int], t_ref_ns: int) -> KeyNumbers:
+    """From w (n_t, n_nodes) at times ``t_ns``."""
+    t = (np.asarray(t_ns, np.int64) - np.int64(t_ref_ns)) * NS
+    k, j = np.unravel_index(int(np.argmax(np.abs(w))), w.shape)
+    tip = nodes["TE tip"]
+    kt = int(np.argmax(np.abs(w[:, tip])))
+    peaks = {}
+    for name, node in nodes.items():
+        kk = int(np.argmax(np.abs(w[:, node])))
+        peaks[name] = (float(w[kk, node]), float(t[kk]))
+    return KeyNumbers(t_ref_ns=int(t_ref_ns), peak_w=float(w[k, j]), peak_node=int(j), peak_t=float(t[k]),
+                      tip_peak_w=float(w[kt, tip]), tip_peak_t=float(t[kt]), residual_tip_w=float(w[-1, tip]),
+                      residual_max_w=float(np.max(np.abs(w[-1]))), end_t=float(t[-1]), sample_peaks=peaks)
+
+
+# -- figures -----------------------------------------------------------------------------------
+def _plt():
+    from .plotting import _pyplot
+    return _pyplot()
+
+
+def commanded_angle(segments: Sequence, t_ns: np.ndarray) -> np.ndarray:
+    """γ_in(t) of the segments in force at ``t_ns`` (NaN before the first)."""
+    starts = np.array([s.t0_ns for s in segments], np.int64)
+    k = np.searchsorted(starts, t_ns, side="right") - 1
+    out = np.full(t_ns.shape, np.nan)
+    for i in np.unique(k[k >= 0]):
+        sel = k == i
+        out[sel] = segments[i].command.angle((t_ns[sel] - starts[i]) * NS)
+    return out
+
+
+def plot_flap_angle(rec: Recording, segments, pieces, t_ref_ns: int, path) -> Path:
+    """Fig. 4: commanded angle and the servo output (recorded joint_states and the closed form)."""
+    plt = _plt()
+    t_ns = rec.joint_t_ns
+    if t_ns.size == 0:
+        t_ns = np.linspace(segments[0].t0_ns, max(s.t0_ns for s in segments) + 1, 500).astype(np.int64)
+    t = (t_ns - t_ref_ns) * NS
+    fig, ax = plt.subplots(figsize=(6.4, 3.4), dpi=90)
+    ax.plot(t, np.degrees(commanded_angle(segments, t_ns)), "k--", lw=1.2, label="commanded γ_in")
+    if rec.joint_t_ns.size:
+        ax.plot(t, np.degrees(rec.gamma), "b-", lw=1.6, label="servo γ (joint_states)")
+    for seg in segments:
+        tt = (seg.t0_ns - t_ref_ns) * NS
+        if tt > t[0]:
+            ax.axvline(tt, color="0.7", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("flap angle [deg]")
+    ax.set_title("Flap angle: command and servo (Eq. 17), cf. Fig. 4", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_node_histories(rec: Recording, nodes: Dict[str, int], model, t_ref_ns: int, path) -> Path:
+    """Fig. 9–10: w of the sample nodes (recorded), with the node positions on the planform."""
+    plt = _plt()
+    t = (rec.points_t_ns - t_ref_ns) * NS
+    fig, (ax0, ax) = plt.subplots(1, 2, figsize=(8.0, 3.4), dpi=90, gridspec_kw={"width_ratios": [1, 3.2]})
+    xy = model.nodes
+    ax0.plot(xy[:, 0], xy[:, 1], ".", color="0.8", ms=2)
+    colors = ["tab:blue", "tab:red", "tab:green", "tab:orange"]
+    for (name, k), c in zip(nodes.items(), colors):
+        ax0.plot(xy[k, 0], xy[k, 1], "o", color=c, ms=6)
+        ax0.annotate(name, xy[k], fontsize=7, xytext=(3, -10), textcoords="offset points")
+        ax.plot(t, 1e3 * rec.points[:, k, 3], "-", color=c, lw=1.3, label=f"{name} (node {k})")
+    ax0.set_xlabel("x aft [m]")
+    ax0.set_ylabel("y span [m]")
+    ax0.set_aspect("equal")
+    ax0.set_title("sample nodes", fontsize=8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("elastic displacement w [mm]")
+    ax.set_title("Elastic displacement of sample nodes, cf. Fig. 9-10", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def _grid_shape(model) -> Tuple[int, int]:
+    if model.grid is not None:
+        ns, nc = model.grid
+        return ns + 1, nc + 1
+    nc1 = int(np.sum(np.isclose(model.nodes[:, 1], model.nodes[0, 1])))
+    return model.n_nodes // nc1, nc1
+
+
+def _draw_wing(ax, pts: np.ndarray, shape, wmax: float, cmap, limits):
+    from matplotlib.colors import Normalize
+    X, Y, Z = (pts[:, i].reshape(shape) for i in range(3))
+    W = pts[:, 3].reshape(shape)
+    colors = cmap(Normalize(-wmax, wmax)(W))
+    ax.plot_surface(X, Y, Z, facecolors=colors, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
+    ax.plot([0], [0], [0], "k+", ms=6)
+    (x0, x1), (y0, y1), (z0, z1) = limits
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_zlim(z0, z1)
+    ax.set_box_aspect((x1 - x0, y1 - y0, z1 - z0))
+
+
+def _limits(points: np.ndarray):
+    lo = points[:, :, :3].min(axis=(0, 1))
+    hi = points[:, :, :3].max(axis=(0, 1))
+    pad = 0.02
+    return [(float(lo[i]) - pad, float(hi[i]) + pad) for i in range(3)]
+
+
+def first_cycle_indices(rec: Recording, segments, n: int = 9) -> Tuple[np.ndarray, float]:
+    """Indices of the recorded clouds nearest to n instants evenly spread over the first
+    flapping cycle (from the first sine segment), and that cycle's period [s]."""
+    sine = next((s for s in segments if not s.command.is_constant), None)
+    if sine is None:
+        t0, period = int(rec.points_t_ns[0]), (rec.points_t_ns[-1] - rec.points_t_ns[0]) * NS
+    else:
+        t0, period = int(sine.t0_ns), 1.0 / sine.command.frequency_hz
+    want = t0 + np.round(np.linspace(0.0, period, n) / NS).astype(np.int64)
+    idx = np.clip(np.searchsorted(rec.points_t_ns, want), 0, rec.points_t_ns.size - 1)
+    prev = np.clip(idx - 1, 0, None)
+    closer = np.abs(rec.points_t_ns[prev] - want) < np.abs(rec.points_t_ns[idx] - want)
+    return np.where(closer, prev, idx), period
+
+
+def plot_first_cycle(rec: Recording, segments, model, t_ref_ns: int, path) -> Path:
+    """Fig. 12: the recorded wing at nine instants of the first cycle, coloured by w."""
+    plt = _plt()
+    from matplotlib import cm
+    idx, period = first_cycle_indices(rec, segments)
+    shape = _grid_shape(model)
+    wmax = max(float(np.max(np.abs(rec.points[idx, :, 3]))), 1e-12)
+    cmap = plt.get_cmap("coolwarm")
+    lim = _limits(rec.points[idx])
+    fig = plt.figure(figsize=(9.0, 8.0), dpi=72)
+    for n, k in enumerate(idx):
+        ax = fig.add_subplot(3, 3, n + 1, projection="3d")
+        _draw_wing(ax, rec.points[k], shape, wmax, cmap, lim)
+        ax.view_init(elev=18, azim=-60)
+        ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:.3f} s", fontsize=8)
+        ax.tick_params(labelsize=5)
+    sm = cm.ScalarMappable(cmap=cmap)
+    sm.set_clim(-1e3 * wmax, 1e3 * wmax)
+    fig.colorbar(sm, ax=fig.axes, shrink=0.5, label="w [mm]")
+    frame = rec.points_frame or "wing frame"
+    fig.suptitle(f"Wing over the first cycle ({period:.2f} s), positions in {frame}, cf. Fig. 12", fontsize=10)
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def animate(rec: Recording, model, t_ref_ns: int, path, max_frames: int = MAX_GIF_FRAMES, fps: int = 10) -> Path:
+    """Animated GIF of the recorded run (≤ ``max_frames`` frames, evenly spread)."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    n = rec.points_t_ns.size
+    idx = np.unique(np.linspace(0, n - 1, min(max_frames, n)).round().astype(int))
+    shape = _grid_shape(model)
+    wmax = max(float(np.max(np.abs(rec.points[:, :, 3]))), 1e-12)
+    cmap = plt.get_cmap("coolwarm")
+    lim = _limits(rec.points)
+    fig = plt.figure(figsize=(4.8, 3.8), dpi=72)
+    ax = fig.add_subplot(projection="3d")
+
+    def draw(i):
+        ax.clear()
+        k = idx[i]
+        _draw_wing(ax, rec.points[k], shape, wmax, cmap, lim)
+        ax.view_init(elev=18, azim=-60)
+        ax.tick_params(labelsize=5)
+        ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:5.2f} s   w_max = {1e3 * wmax:.1f} mm", fontsize=8)
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)
+
+
+# -- the whole analysis ------------------------------------------------------------------------
+def _writable_dir(out) -> Path:
+    d = Path(out)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".efw_write_test")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise InputError("out", f"cannot write into {d}: {exc.strerror or exc}") from None
+    return d
+
+
+@dataclass
+class Analysis:
+    recording: Recording
+    key: Optional[KeyNumbers]
+    reevaluation: Reevaluation
+    nodes: Dict[str, int]
+    files: List[Path]
+    segments: list
+
+
+def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> Analysis:
+    """Read ``bag`` (a path or a Recording), re-evaluate it against ``model`` and write the figures and report.md into
+    ``out_dir`` (created). Bad input raises InputError."""
+    rec = bag if isinstance(bag, Recording) else read_bag(bag)
+    out = _writable_dir(out_dir)
+    check_model(rec, model)
+    segments = unique_segments(rec)
+    pieces = replay_timeline(segments, model)
+    reev = reevaluate(rec, model, pieces)
+    nodes = sample_nodes(model)
+    t_ref = scenario_start_ns(segments)
+    files = [plot_flap_angle(rec, segments, pieces, t_ref, out / "demo_flap_angle.png")]
+    key = None
+    if rec.points_t_ns.size:
+        key = key_numbers(rec.points_t_ns, rec.points[:, :, 3].astype(np.float64), nodes, t_ref)
+        files.append(plot_node_histories(rec, nodes, model, t_ref, out / "demo_node_histories.png"))
+        files.append(plot_first_cycle(rec, segments, model, t_ref, out / "demo_first_cycle.png"))
+        if gif:
+            files.append(animate(rec, model, t_ref, out / "demo_wing.gif"))
+    result = Analysis(rec, key, reev, nodes, files, segments)
+    report = out / "report.md"
+    report.write_text(render_report(result, model, model_label))
+    files.append(report)
+    return result
+
+
+def _mm(v: float) -> str:
+    return f"{1e3 * v:+.3f} mm"
+
+
+def render_report(a: Analysis, model, model_label: str = "") -> str:
+    rec, k, r = a.recording, a.key, a.reevaluation
+    t_ref = scenario_start_ns(a.segments)
+    lines = [f"# efw_ros run: {rec.path.name}", "",
+             f"Bag `{rec.path}` ({rec.storage}), {(rec.bag_end_ns - rec.bag_start_ns) * NS:.2f} s recorded. "
+             f"Modal model: {model_label or model.source}, {model.n_modes} modes, {model.n_nodes} nodes "
+             f"(f1 = {model.frequencies_hz[0]:.3f} Hz). Times are from the first command (t = 0).", "",
+             "## Messages", "", "| topic | messages | rate [Hz] |", "|---|---:|---:|"]
+    span = max((rec.bag_end_ns - rec.bag_start_ns) * NS, 1e-9)
+    for topic, n in rec.counts.items():
+        lines.append(f"| `{topic}` | {n} | {n / span:.1f} |")
+    lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
+    for seg in a.segments:
+        c = seg.command
+        what = (f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
+                f"sine {math.degrees(c.amplitude):.3f}° at {c.frequency_hz:g} Hz, offset "
+                f"{math.degrees(c.offset):.3f}°, phase {c.phase:.4f} rad")
+        lines.append(f"| {(seg.t0_ns - t_ref) * NS:.4f} | {what} (ζ_c {seg.servo.zeta_c:g}, ω_c {seg.servo.omega_c:g} rad/s)"
+                     f" | {math.degrees(seg.gamma0):.4f} | {math.degrees(seg.gamma_dot0):.4f} |")
+    if k is not None:
+        inv = {v: n for n, v in a.nodes.items()}
+        pk = inv.get(k.peak_node, f"node {k.peak_node}")
+        lines += ["", "## Key numbers (recorded wing/points)", "",
+                  f"- peak elastic displacement: {_mm(k.peak_w)} at {pk} (node {k.peak_node}), t = {k.peak_t:.3f} s",
+                  f"- peak TE tip deflection: {_mm(k.tip_peak_w)} at t = {k.tip_peak_t:.3f} s",
+                  f"- residual deflection at the end (t = {k.end_t:.3f} s): TE tip {_mm(k.residual_tip_w)}, "
+                  f"largest |w| {1e3 * k.residual_max_w:.4f} mm", "",
+                  "| node | index | peak w | at t [s] |", "|---|---:|---:|---:|"]
+        for name, (w, t) in k.sample_peaks.items():
+            lines.append(f"| {name} | {a.nodes[name]} | {_mm(w)} | {t:.3f} |")
+    lines += ["", "## Re-evaluation: recorded vs closed form at the recorded stamps", "",
+              "Largest |recorded − closed form| (timeline replayed from the recorded `servo/segment`"
+              f" messages; {r.restarts} restart(s)):", "",
+              f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
+              f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
+              f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)", "",
+              "## Files", ""]
+    lines += [f"- `{f.name}`" for f in a.files]
+    return "\n".join(lines) + "\n"

@@ -243,31 +243,31 @@ class RosHarness:
             raise TimeoutError("parameter service did not answer")
         return future.result()
 
+    def parameter_client(self, node_name: str, timeout: float = 10.0):
+        """rclpy's AsyncParameterClient for ``node_name`` (made once per name, services waited for)."""
+        from rclpy.parameter_client import AsyncParameterClient
+        clients = self.__dict__.setdefault("_param_clients", {})
+        if node_name not in clients:
+            clients[node_name] = AsyncParameterClient(self.node, node_name)
+        client = clients[node_name]
+        if not client.wait_for_services(timeout_sec=timeout):
+            raise TimeoutError(f"no parameter services for {node_name}")
+        return client
+
     def set_parameters(self, node_name: str, params: Dict[str, object], timeout: float = 10.0):
         """Set parameters of another node through its services; the list of SetParametersResult."""
         from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(self.node, node_name)
-        try:
-            if not client.wait_for_services(timeout_sec=timeout):
-                raise TimeoutError(f"no parameter services for {node_name}")
-            plist = [Parameter(k, value=v) for k, v in params.items()]
-            return list(self._call(client.set_parameters(plist), timeout).results)
-        finally:
-            client.destroy()
+        client = self.parameter_client(node_name, timeout)
+        plist = [Parameter(k, value=v) for k, v in params.items()]
+        return list(self._call(client.set_parameters(plist), timeout).results)
 
     def get_parameters(self, node_name: str, names: Iterable[str], timeout: float = 10.0) -> dict:
+        """Values of parameters of another node, as Python values."""
         from rclpy.parameter import parameter_value_to_python
-        from rclpy.parameter_client import AsyncParameterClient
         names = list(names)
-        client = AsyncParameterClient(self.node, node_name)
-        try:
-            if not client.wait_for_services(timeout_sec=timeout):
-                raise TimeoutError(f"no parameter services for {node_name}")
-            values = self._call(client.get_parameters(names), timeout).values
-            return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
-        finally:
-            client.destroy()
+        client = self.parameter_client(node_name, timeout)
+        values = self._call(client.get_parameters(names), timeout).values
+        return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
 
     def close(self):
         import rclpy
@@ -302,3 +302,24 @@ class ClockDriver:
         from builtin_interfaces.msg import Time
         self.t_ns = int(t_ns)
         self.pub.publish(self._Clock(clock=Time(sec=self.t_ns // 1_000_000_000, nanosec=self.t_ns % 1_000_000_000)))
+
+
+# -- references built from what the nodes published --------------------------------------------
+def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12):
+    """A core Timeline chained from decoded ``servo/segment`` messages (ros_messages.ServoSegment),
+    the servo only (``model`` None) or with a ModalModel's modes from rest at the first segment.
+    Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0."""
+    import numpy as np
+    from efw_ros.timeline import Timeline
+    first = segments[0]
+    e = np.zeros(0)
+    omega, zeta, gim = (e, e, e) if model is None else (model.omega, model.zeta, model.gim)
+    tl = Timeline(first.servo, omega, zeta, gim, t0_ns=first.t0_ns, gamma0=first.gamma0,
+                  gamma_dot0=first.gamma_dot0, initial_command=first.command)
+    for s in segments[1:]:
+        seg = tl.command(s.t0_ns, s.command, s.servo)
+        if abs(seg.gamma0 - s.gamma0) > check_tol * (1 + abs(s.gamma0)) or \
+                abs(seg.gamma_dot0 - s.gamma_dot0) > check_tol * (1 + abs(s.gamma_dot0)) * 100:
+            raise AssertionError(f"segment at {s.t0_ns} starts at γ0={s.gamma0}, γ̇0={s.gamma_dot0}; "
+                                 f"the chain has {seg.gamma0}, {seg.gamma_dot0}")
+    return tl

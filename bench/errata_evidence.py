@@ -73,9 +73,10 @@ def main():
     cases = [
         # name, fix, segment kwargs
         ("Eq. 26 quadrant (ω_f/ω_c=1/3)", "quadrants", dict(kind="sine", wf=2.0, wc=6.0, zc=0.5, wr=16.0, e0=0.0, v0=0.0)),
-        ("Eq. 36/48 quadrant (ζ_c=0.8)", "quadrants", dict(kind="sine", wf=2 * math.pi, wc=6.0, zc=0.8, wr=16.0, e0=0.0, v0=0.0)),
+        ("Eq. 36 quadrant (ζ_c=0.8)", "quadrants", dict(kind="sine", wf=2 * math.pi, wc=6.0, zc=0.8, wr=16.0, e0=0.0, v0=0.0)),
         ("Eq. 45 quadrant (ω_f/ω_r=2)", "quadrants", dict(kind="sine", wf=2 * math.pi, wc=20.0, zc=0.5, wr=math.pi, e0=0.0, v0=0.0)),
         ("Eq. 44 quadrant (ω_r/ω_c=0.42)", "quadrants", dict(kind="sine", wf=4.0, wc=10.0, zc=0.65, wr=4.2, e0=0.0, v0=0.0)),
+        ("Eq. 48 quadrant (ζ_c=0.8)", "quadrants", dict(kind="glide", wc=6.0, zc=0.8, wr=16.0, e0=0.0, v0=0.0)),
         ("Eq. 54 quadrant (ω_r/ω_c=0.5)", "quadrants", dict(kind="glide", wc=6.0, zc=0.5, wr=3.0, e0=0.0, v0=0.0)),
         ("Eq. 41 η̇_r0 (η_r0=0.01, η̇_r0=0)", "eq41_eta_dot", dict(kind="sine", wf=2 * math.pi, wc=6.0, zc=0.5, wr=16.0, e0=0.01, v0=0.0)),
         ("Eq. 51 η̇_r0 (η_r0=0, η̇_r0=0.1)", "eq51_eta_dot", dict(kind="glide", wc=6.0, zc=0.5, wr=16.0, e0=0.0, v0=0.1)),

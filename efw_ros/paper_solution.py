@@ -17,13 +17,14 @@ from rest* with the step formulas (Eq. 30–33, 47–54); ``paper_scenario`` rep
 Δγ = γ_glide − γ(t_glide) as Eq. 30 states). The exact chaining (γ, γ̇ carried over) is
 ``efw_ros.timeline``; ``docs/errata.md`` quantifies the difference.
 
-Plain floats in (rad, rad/s, s, kg·m), numpy arrays out; no ROS, no state.
+Plain floats in (rad, rad/s, s, kg·m), numpy arrays out; no ROS, no state. ``glide_restart`` /
+``plot_glide_restart`` put the paper's chaining next to the exact timeline (docs/errata.md §3).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Dict, Iterable, Union
+from typing import Dict, Iterable, Optional, Union
 
 import numpy as np
 
@@ -300,3 +301,92 @@ def table4(omega_f=2.0 * math.pi, gamma_max=math.radians(30.0), gamma_glide=math
     b = servo_stop_coefficients(gamma_glide, omega_c, zeta_c, fixes)
     return {"A21": s["A21"], "A22": s["A22"], "phi22": s["phi22"], "A11": s["A11"], "phi11": s["phi11"],
             "B11": b["B11"], "psi11": b["psi11"]}
+
+
+# ----------------------------------------------------------------------------------------------
+# The paper's glide restart against the exact chaining (docs/errata.md, section 3)
+
+
+@dataclass(frozen=True)
+class GlideRestart:
+    """The paper's scenario three ways on the same samples: ``exact`` (efw_ros.timeline: γ, γ̇, η,
+    η̇ carried over at the switch) and ``paper[restart]`` for each of ``RESTARTS`` (the corrected
+    closed forms chained with the servo restarted from rest, so that only the restart differs)."""
+
+    t: np.ndarray
+    t_glide: float
+    exact: PaperResponse
+    paper: Dict[str, PaperResponse]
+
+    def differences(self, restart: str, t_from: Optional[float] = None) -> Dict[str, tuple]:
+        """{signal: (max|paper − exact|, that / max|exact|)} over t ≥ t_from (default t_glide)
+        for "gamma", "gamma_ddot" and "eta_1"."""
+        if restart not in self.paper:
+            raise InputError("restart", f"expected one of {tuple(self.paper)}, got {restart!r}")
+        sel = self.t >= (self.t_glide if t_from is None else t_from)
+        p, e = self.paper[restart], self.exact
+        out = {}
+        for name, a, b in (("gamma", p.gamma, e.gamma), ("gamma_ddot", p.gamma_ddot, e.gamma_ddot),
+                           ("eta_1", p.eta[:, 0], e.eta[:, 0])):
+            d = float(np.max(np.abs(a[sel] - b[sel])))
+            out[name] = (d, d / float(np.max(np.abs(b[sel]))))
+        return out
+
+
+def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), frequency_hz=1.0,
+                  t_glide=4.2, gamma_glide=math.radians(5.0), t_end=10.0, dt=1e-3) -> GlideRestart:
+    """The paper's scenario (Table 3 defaults) for ``model`` (omega, zeta, gim), sampled every
+    ``dt`` from 0 to ``t_end`` [s]: exact chaining against the paper's two restart readings."""
+    from .servo import FlapCommand, Servo
+    from .timeline import Timeline
+
+    t_end = require_finite("t_end", t_end, positive=True)
+    dt = require_finite("dt", dt, positive=True)
+    t_glide = require_finite("t_glide", t_glide, nonnegative=True)
+    step = max(1, int(round(dt * 1e9)))
+    t_ns = np.arange(0, int(round(t_end * 1e9)) + 1, step, dtype=np.int64)
+    tl = Timeline(Servo(zeta_c, omega_c), model.omega, model.zeta, model.gim)
+    tl.command(0, FlapCommand.sine(gamma_max, frequency_hz))
+    tl.command(int(round(t_glide * 1e9)), FlapCommand.hold(gamma_glide))
+    s = tl.state(t_ns)
+    t = t_ns * 1e-9
+    exact = PaperResponse(t=t, gamma=s.gamma, gamma_dot=s.gamma_dot, gamma_ddot=s.gamma_ddot, eta=s.eta.T)
+    paper = {r: paper_scenario(t, model.omega, model.zeta, model.gim, zeta_c=zeta_c, omega_c=omega_c,
+                               gamma_max=gamma_max, omega_f=2.0 * math.pi * frequency_hz, t_glide=t_glide,
+                               gamma_glide=gamma_glide, fixes="corrected", restart=r) for r in RESTARTS}
+    return GlideRestart(t=t, t_glide=t_glide, exact=exact, paper=paper)
+
+
+def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
+    """Three panels γ, γ̈, η_1: exact chaining against the paper's restarts (a ``GlideRestart``,
+    or a modal model to compute one with the Table 3 scenario). Returns the PNG path."""
+    from pathlib import Path
+
+    from .plotting import _pyplot
+
+    res = model_or_result if isinstance(model_or_result, GlideRestart) else glide_restart(model_or_result)
+    plt = _pyplot()
+    t = res.t
+    sel = (t >= window[0]) & (t <= window[1])
+    styles = {"table4": dict(color="C3", ls="--", label="paper: servo restarted from rest, Δγ = γ_glide (Table 4)"),
+              "eq30": dict(color="C2", ls=":", lw=2, label="paper: servo restarted from rest, Δγ = γ_glide − γ(t_glide) (Eq. 30)")}
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    panels = (("gamma", "γ [deg]", math.degrees(1.0)), ("gamma_ddot", "γ̈ [rad/s²]", 1.0), ("eta", "η_1 [√kg·m]", 1.0))
+    for ax, (key, label, scale) in zip(axes, panels):
+        def sig(r):
+            return r.eta[:, 0] if key == "eta" else getattr(r, key)
+        ax.plot(t[sel], sig(res.exact)[sel] * scale, color="k", lw=1.5, label="exact chaining (γ, γ̇, η, η̇ carried over)")
+        for restart, p in res.paper.items():
+            ax.plot(t[sel], sig(p)[sel] * scale, **styles[restart])
+        ax.axvline(res.t_glide, color="0.6", lw=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="lower right")
+    axes[2].set_xlabel("t [s]")
+    fig.suptitle(f"Glide switch at {res.t_glide:g} s: the paper's servo restart vs exact chaining", fontsize=10)
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=80)
+    plt.close(fig)
+    return p

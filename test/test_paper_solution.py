@@ -170,3 +170,33 @@ def test_bad_input_names_the_field():
     with pytest.raises(InputError) as e:
         ps.modal_sine(0.0, -1.0, ZR, 0.1, ZC, WC, GMAX, WF)
     assert e.value.field == "omega_r"
+
+
+class _Modes:  # the three Table 1/2 modes as a minimal modal model (omega, zeta, gim)
+    omega, zeta, gim = WR, np.full(3, ZR), GIM
+
+
+def exact_chaining_reference(t):
+    """Sine from rest, then at t_glide the hold command γ_glide with the full state carried over."""
+    a = np.append(t[t < TG], TG)
+    sol_a = integrate(a, sine_input, np.zeros(8))
+    sol_b = integrate(t[t >= TG], lambda x: GG, sol_a[4])
+    return [np.concatenate([p[:-1], q]) for p, q in zip(sol_a[:4], sol_b[:4])]
+
+
+def test_glide_restart_compares_the_exact_chaining_with_the_papers_restarts(tmp_path):
+    res = ps.glide_restart(_Modes, t_end=7.0, dt=5e-3)
+    g, gd, gdd, eta = exact_chaining_reference(res.t)
+    assert rel(res.exact.gamma, g) < 1e-10 and rel(res.exact.gamma_ddot, gdd) < 1e-10
+    assert rel(res.exact.eta[:, 0], eta[:, 0]) < 1e-8
+    assert res.exact.gamma_dot[np.argmax(res.t >= TG)] == pytest.approx(2.8738, abs=1e-4)   # kept, not reset
+    ref = paper_chaining_reference(res.t)
+    assert rel(res.paper["table4"].eta[:, 0], ref[3][:, 0]) < 1e-8
+    after = res.t >= TG
+    d = np.max(np.abs(ref[3][after, 0] - eta[after, 0]))
+    got = res.differences("table4")["eta_1"]
+    assert got[0] == pytest.approx(d, rel=1e-6)
+    assert got[1] == pytest.approx(d / np.max(np.abs(eta[after, 0])), rel=1e-6)
+    assert got[1] > 0.5            # the restart is not a small correction (docs/errata.md §3)
+    p = ps.plot_glide_restart(res, tmp_path / "g.png")
+    assert p.read_bytes()[:4] == b"\x89PNG" and 5_000 < p.stat().st_size < 150_000

@@ -1,0 +1,236 @@
+"""Timeline: the paper's scenario (Table 1–3) against a chained DOP853 integration of the full ODE,
+exact state continuity at command changes, integer-nanosecond time, history bounds and bad input."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from efw_ros.errors import InputError
+from efw_ros.modal_model import ModalModel
+from efw_ros.servo import FlapCommand, Servo
+from efw_ros.timeline import State, Timeline
+
+F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
+GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
+OMEGA = 2 * math.pi * F_HZ
+SERVO = Servo(0.5, 6.0)
+SINE = FlapCommand.sine(math.radians(30), 1.0)
+HOLD = FlapCommand.hold(math.radians(5))
+T_GLIDE = 4_200_000_000
+
+
+def paper_timeline(**kw):
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE, **kw)
+    tl.command(T_GLIDE, HOLD)
+    return tl
+
+
+def integrate_segment(gamma_in, t0, t1, x0, t_eval):
+    """DOP853 (rtol 1e-12) of γ'' + 2ζ_cω_cγ' + ω_c²γ = ω_c²γ_in, η'' + 2ζω η' + ω²η = Γ γ̈; the
+    state is rescaled per component (from a coarse pass) so that every mode is resolved."""
+    zc, wc, n = 0.5, 6.0, OMEGA.size
+
+    def rhs(t, x):
+        gdd = wc * wc * (gamma_in(t) - x[0]) - 2 * zc * wc * x[1]
+        eta, ed = x[2:2 + n], x[2 + n:]
+        return np.concatenate([[x[1], gdd], ed, -OMEGA ** 2 * eta - 2 * 0.07 * OMEGA * ed + GIM * gdd])
+    coarse = solve_ivp(rhs, (t0, t1), x0, method="DOP853", rtol=1e-7, atol=1e-14)
+    scale = np.maximum(np.abs(coarse.y).max(axis=1), 1e-300)
+    sol = solve_ivp(lambda t, z: rhs(t, z * scale) / scale, (t0, t1), x0 / scale, method="DOP853",
+                    rtol=1e-12, atol=1e-14, t_eval=t_eval, dense_output=True)
+    y = sol.y * scale[:, None]
+    gdd = wc * wc * (np.array([gamma_in(t) for t in t_eval]) - y[0]) - 2 * zc * wc * y[1]
+    return np.vstack([y[:2], gdd, y[2:]]), sol.sol(t1) * scale
+
+
+def test_paper_scenario_vs_chained_integration():
+    tl = paper_timeline()
+    t1 = np.linspace(0.0, 4.2, 2101)
+    t2 = np.linspace(4.2, 10.0, 2901)
+    ref1, end1 = integrate_segment(lambda t: SINE.angle(t), 0.0, 4.2, np.zeros(22), t1)
+    ref2, _ = integrate_segment(lambda t: HOLD.offset, 4.2, 10.0, end1, t2)
+    for tt, ref in ((t1[:-1], ref1[:, :-1]), (t2, ref2)):
+        s = tl.state(np.round(tt * 1e9).astype(np.int64))
+        mine = np.vstack([s.gamma, s.gamma_dot, s.gamma_ddot, s.eta, s.eta_dot])
+        for row, (a, b) in enumerate(zip(mine, ref)):
+            m = np.abs(b).max()
+            if m == 0:                       # mode 6: Γ = 0, exactly at rest
+                assert np.all(a == 0), row
+            else:
+                assert np.abs(a - b).max() / m <= 1e-9, row
+    # the glide settles on 5° with the modes at rest
+    s = tl.state(np.int64(60_000_000_000))
+    assert s.gamma == pytest.approx(math.radians(5), abs=1e-14) and np.abs(s.eta).max() < 1e-15
+
+
+def test_state_continuity_at_command_change():
+    tl = paper_timeline()
+    old, new = tl.segments
+    y_old = old.response.evaluate([(T_GLIDE - old.t0_ns) * 1e-9])[:, 0]
+    s = tl.state(T_GLIDE)
+    assert s.gamma == y_old[0] and s.gamma_dot == y_old[1]
+    assert np.array_equal(s.eta, y_old[3:13]) and np.array_equal(s.eta_dot, y_old[13:])
+    assert (new.gamma0, new.gamma_dot0) == (y_old[0], y_old[1])
+    # 1 ns before and after: position-like rows differ by about rate × 1 ns only
+    a, b = tl.state(T_GLIDE - 1), tl.state(T_GLIDE + 1)
+    assert abs(b.gamma - a.gamma - 2e-9 * s.gamma_dot) < 1e-15
+    assert np.abs(b.eta - a.eta - 2e-9 * s.eta_dot).max() < 1e-15
+    # γ̈ jumps by ω_c²(γ_in⁺ − γ_in⁻) = ω_c²(5° − 30° sin(2π·4.2))
+    jump = 36.0 * (math.radians(5) - SINE.angle(4.2))
+    assert b.gamma_ddot - a.gamma_ddot == pytest.approx(jump, rel=1e-6)
+
+
+def test_scalar_and_array_queries_agree_and_past_segments():
+    tl = paper_timeline()
+    ts = np.array([9_000_000_000, 100, 4_199_999_999, T_GLIDE, 0], dtype=np.int64)
+    arr = tl.state(ts)
+    assert isinstance(arr, State) and arr.eta.shape == (10, 5) and arr.gamma.shape == (5,)
+    for i, t in enumerate(ts):
+        one = tl.state(int(t))   # the scalar fast path: equal up to rounding on the scale of each row
+        assert one.gamma == pytest.approx(arr.gamma[i], rel=1e-14, abs=1e-15)
+        assert np.allclose(one.eta, arr.eta[:, i], rtol=1e-13, atol=1e-15 * 7.5e-3)
+    assert tl.segment_at(4_199_999_999).command == SINE and tl.segment_at(T_GLIDE).command == HOLD
+
+
+def test_out_of_order_command_rejected_state_intact():
+    tl = paper_timeline()
+    ts = np.arange(0, 8_000_000_000, 50_000_000)
+    before = tl.state(ts)
+    with pytest.raises(InputError) as exc:
+        tl.command(T_GLIDE - 1, FlapCommand.hold(0.0))
+    assert exc.value.field == "t_ns"
+    after = tl.state(ts)
+    assert len(tl.segments) == 2
+    assert np.array_equal(before.gamma, after.gamma) and np.array_equal(before.eta, after.eta)
+
+
+def test_equal_time_replaces_last_command():
+    tl = paper_timeline()
+    tl.command(T_GLIDE, FlapCommand.hold(0.0))
+    ref = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE)
+    ref.command(T_GLIDE, FlapCommand.hold(0.0))
+    assert len(tl.segments) == 2
+    t = np.array([5_000_000_000, 7_000_000_000])
+    assert np.array_equal(tl.state(t).gamma, ref.state(t).gamma)
+
+
+def test_servo_change_and_many_commands_vs_integration():
+    """Five commands, one with a new servo, from a non-rest initial state: chained integration."""
+    eta0 = np.linspace(-1e-3, 1e-3, 10)
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, gamma0=0.1, gamma_dot0=-0.5, eta0=eta0, eta_dot0=np.zeros(10))
+    cmds = [(300_000_000, FlapCommand.sine(0.3, 2.0, offset=0.05, phase=1.0), None),
+            (900_000_000, FlapCommand.hold(-0.1), None),
+            (1_250_000_001, FlapCommand.sine(0.2, 0.5), Servo(0.5, 6.0)),
+            (1_800_000_000, FlapCommand.hold(0.0), None)]
+    for t, c, sv in cmds:
+        tl.command(t, c, sv)
+    assert len(tl.segments) == 5
+    x = np.concatenate([[0.1, -0.5], eta0, np.zeros(10)])
+    bounds = [0] + [t for t, _, _ in cmds] + [2_500_000_000]
+    commands = [FlapCommand.hold(0.1)] + [c for _, c, _ in cmds]
+    mine, refs = [], []
+    for (a, b), c in zip(zip(bounds[:-1], bounds[1:]), commands):
+        t_ns = np.linspace(a, b, 301).round().astype(np.int64)
+        ref, x = integrate_segment(lambda t, c=c, a=a: c.angle(t - a * 1e-9), a * 1e-9, b * 1e-9, x, t_ns * 1e-9)
+        s = tl.state(t_ns[:-1])                      # t_ns[-1] already belongs to the next segment
+        mine.append(np.vstack([s.gamma, s.gamma_dot, s.gamma_ddot, s.eta, s.eta_dot]))
+        refs.append(ref[:, :-1])
+    mine, refs = np.hstack(mine), np.hstack(refs)
+    err = np.abs(mine - refs).max(axis=1) / np.abs(refs).max(axis=1)
+    assert err.max() <= 1e-9, err
+
+
+def test_integer_nanoseconds_far_from_zero():
+    """τ is computed in integer ns first: an epoch-like t0 gives the same response as t0 = 0."""
+    t0 = 1_765_000_000_123_456_789
+    a = Timeline(SERVO, OMEGA, 0.07, GIM, t0_ns=t0, initial_command=SINE)
+    b = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE)
+    a.command(t0 + T_GLIDE, HOLD)
+    b.command(T_GLIDE, HOLD)
+    dt = np.array([1, 1_000_001, 4_300_000_007, 9_999_999_999], dtype=np.int64)
+    sa, sb = a.state(t0 + dt), b.state(dt)
+    assert np.array_equal(sa.gamma, sb.gamma) and np.array_equal(sa.eta, sb.eta)
+    with pytest.raises(InputError):
+        a.state(t0 - 1)
+
+
+def test_max_segments_bounds_history():
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE, max_segments=3)
+    full = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE)
+    for k in range(1, 8):
+        for t in (tl, full):
+            t.command(k * 500_000_000, FlapCommand.hold(0.01 * k) if k % 2 else SINE)
+    assert len(tl.segments) == 3 and tl.segments[0].t0_ns == 2_500_000_000
+    ts = np.array([2_500_000_000, 3_000_000_001, 9_000_000_000])
+    assert np.array_equal(tl.state(ts).gamma, full.state(ts).gamma)
+    with pytest.raises(InputError) as exc:
+        tl.state(2_499_999_999)
+    assert exc.value.field == "t_ns" and "kept history" in str(exc.value)
+
+
+def test_truncate_for_clock_jump_back():
+    tl = paper_timeline()
+    tl.command(6_000_000_000, FlapCommand.hold(0.0))
+    tl.truncate(5_000_000_000)
+    assert [s.t0_ns for s in tl.segments] == [0, T_GLIDE]
+    ref = paper_timeline()
+    t = np.array([7_000_000_000])
+    assert np.array_equal(tl.state(t).gamma, ref.state(t).gamma)
+    tl.command(5_000_000_000, FlapCommand.hold(0.0))     # allowed again after the truncation
+    with pytest.raises(InputError):
+        tl.truncate(-1)
+
+
+def test_from_model_and_point_force_timeline():
+    model = ModalModel(omega=OMEGA[:3], gim=GIM[:3], zeta=0.07)
+    tl = Timeline.from_model(model, SERVO, initial_command=SINE)
+    ref = Timeline(SERVO, OMEGA[:3], 0.07, GIM[:3], initial_command=SINE)
+    assert np.array_equal(tl.state(np.array([123_456_789])).eta, ref.state(np.array([123_456_789])).eta)
+    # point force 0.1 sin(2πt) for 0 < t < 1 s, then off (the paper's Fig. 8 load) vs integration
+    phi = np.array([0.8, -0.3])
+    om = OMEGA[:2]
+    ft = Timeline(None, om, 0.07, None, initial_command=FlapCommand.sine(0.1, 1.0), generalised_force_coeff=phi)
+    ft.command(1_000_000_000, FlapCommand.hold(0.0))
+
+    def rhs(t, x):
+        F = 0.1 * math.sin(2 * math.pi * t) if t < 1.0 else 0.0
+        return np.concatenate([x[2:], -om ** 2 * x[:2] - 2 * 0.07 * om * x[2:] + phi * F])
+    tt = np.linspace(0, 2.0, 401)
+    sc = np.array([1e-3, 1e-3, 1e-2, 1e-2])
+    sol = solve_ivp(lambda t, z: rhs(t, z * sc) / sc, (0, 2.0), np.zeros(4), method="DOP853", rtol=1e-12,
+                    atol=1e-14, t_eval=tt, max_step=1e-3)
+    s = ft.state(np.round(tt * 1e9).astype(np.int64))
+    ref_eta = sol.y[:2] * sc[:2, None]
+    assert np.abs(s.eta - ref_eta).max() / np.abs(ref_eta).max() < 1e-9
+    assert np.all(s.gamma == 0)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(t0_ns=1.5), "t0_ns"),
+    (dict(gamma0=math.nan), "gamma0"),
+    (dict(eta0=np.zeros(3)), "eta0"),
+    (dict(eta_dot0=np.full(10, math.inf)), "eta_dot0"),
+    (dict(max_segments=0), "max_segments"),
+    (dict(initial_command="sine"), "initial_command"),
+])
+def test_bad_construction(kwargs, field):
+    with pytest.raises(InputError) as exc:
+        Timeline(SERVO, OMEGA, 0.07, GIM, **kwargs)
+    assert exc.value.field == field
+
+
+def test_bad_commands_and_queries():
+    tl = paper_timeline()
+    for call, field in ((lambda: tl.command(5.0e9, HOLD), "t_ns"),
+                        (lambda: tl.command(True, HOLD), "t_ns"),
+                        (lambda: tl.command(5_000_000_000, "hold"), "command"),
+                        (lambda: tl.command(5_000_000_000, HOLD, servo=0.5), "servo"),
+                        (lambda: tl.state(np.array([1.5e9])), "t_ns"),
+                        (lambda: tl.state(-5), "t_ns"),
+                        (lambda: Timeline(SERVO, OMEGA, 0.07, GIM[:3]), "gim"),
+                        (lambda: Timeline(None, OMEGA, 0.07, GIM), "servo")):
+        with pytest.raises(InputError) as exc:
+            call()
+        assert exc.value.field == field
+    assert len(tl.segments) == 2

@@ -1,6 +1,7 @@
 """``efw record``: record efw_ros topics into a rosbag2 bag (mcap or sqlite3) without rosbag2."""
 from __future__ import annotations
 
+import signal
 import sys
 
 HELP = "record efw_ros topics into a rosbag2 bag (mcap or sqlite3) until --duration or Ctrl-C"
@@ -23,6 +24,9 @@ def run(args) -> int:
 
     counts = record(args.out, args.topics or None, storage=args.storage, duration=args.duration,
                     ready=ready)
+    # the bag is closed: a second Ctrl-C while the counts print changes nothing
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     width = max((len(t) for t in counts), default=5)
     for topic, n in counts.items():
         print(f"  {topic:<{width}}  {n:8d} messages")

@@ -1,0 +1,170 @@
+"""efw record: a real rosbag2 bag from raw subscriptions, read back with rosbags and mcap."""
+import glob
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray
+
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+from nodetools import NodeProcess, RosHarness  # noqa: E402
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def start_recorder(out, *extra):
+    p = NodeProcess("efw_ros.cli", args=["record", "--out", str(out), *extra])
+    assert RosHarness.wait_for(lambda: "recording into" in p.output() or not p.alive(), 30), p.output()
+    assert p.alive(), p.output()
+    return p
+
+
+def read(bag):
+    """{topic: [(bag time, decoded message)]} with rosbags and the Jazzy typestore."""
+    out = {}
+    with AnyReader([bag], default_typestore=TYPESTORE) as r:
+        for c, t, raw in r.messages():
+            out.setdefault(c.topic, []).append((t, r.deserialize(raw, c.msgtype)))
+        meta = {c.topic: c.msgcount for c in r.connections}
+    return out, meta
+
+
+def cloud(k: int, n: int = 416) -> PointCloud2:
+    msg = PointCloud2()
+    msg.height, msg.width = 1, n
+    msg.fields = [PointField(name=c, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, c in enumerate("xyzw")]
+    msg.point_step, msg.row_step, msg.is_dense = 16, 16 * n, True
+    data = np.zeros((n, 4), np.float32)
+    data[:, 0] = np.arange(n)
+    data[:, 3] = k
+    msg.data = data.tobytes()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = k // 1000, (k % 1000) * 1000
+    return msg
+
+
+def test_1khz_of_416_point_clouds_loses_nothing(tmp_path):
+    """3000 clouds (6.7 kB each) published at 1 kHz, reliable: all 3000 in the bag, in order,
+    byte-exact payload; the mcap file reads back with the mcap library's own reader."""
+    bag = tmp_path / "bag"
+    rec = start_recorder(bag, "wing/points")
+    with rec, RosHarness("pub1k") as h:
+        pub = h.publisher("wing/points", PointCloud2, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        assert h.wait_for_subscribers(pub, 1, 20)
+        n = 3000
+        msgs = [cloud(k) for k in range(n)]
+        t0 = time.perf_counter()
+        for k, m in enumerate(msgs):
+            pub.publish(m)
+            target = t0 + (k + 1) * 1e-3
+            while time.perf_counter() < target:
+                pass
+        rate = n / (time.perf_counter() - t0)
+        assert pub.wait_for_all_acked(Duration(seconds=10))
+        time.sleep(0.3)
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
+        assert "/wing/points" in rec.output() and f"{n} messages" in rec.output()
+    assert rate > 900
+    got, meta = read(bag)
+    assert meta == {"/wing/points": n}
+    ks = [int(round(float(np.frombuffer(m.data.tobytes(), np.float32)[3]))) for _, m in got["/wing/points"]]
+    assert ks == list(range(n))
+    first = got["/wing/points"][0][1]
+    assert first.width == 416 and first.point_step == 16
+    assert np.array_equal(np.frombuffer(first.data.tobytes(), np.float32).reshape(416, 4)[:, 0], np.arange(416))
+    # the mcap library's own reader and ROS 2 decoder
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    (path,) = glob.glob(str(bag / "*.mcap"))
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        decoded = [(ch.topic, m.width, m.header.stamp.sec) for _, ch, _, m in reader.iter_decoded_messages()]
+    assert len(decoded) == n and {d[0] for d in decoded} == {"/wing/points"}
+    assert all(d[1] == 416 for d in decoded) and decoded[-1][2] == (n - 1) // 1000
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_recording_leaves_a_readable_bag(tmp_path, sig):
+    """The signal arrives while 200 Hz joint states are flowing: exit 0, metadata and mcap
+    summary written; every message in the bag decodes to what was published, in order."""
+    bag = tmp_path / "bag"
+    rec = start_recorder(bag)
+    with rec, RosHarness("pub_js") as h:
+        pub = h.publisher("joint_states", JointState, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        assert h.wait_for_subscribers(pub, 1, 20)
+        k = 0
+        t_end = time.monotonic() + 1.0
+        while time.monotonic() < t_end:
+            pub.publish(JointState(name=["flap"], position=[0.001 * k], velocity=[float(k)]))
+            k += 1
+            time.sleep(0.005)
+        rec.proc.send_signal(sig)             # mid-stream
+        for _ in range(50):
+            pub.publish(JointState(name=["flap"], position=[0.001 * k], velocity=[float(k)]))
+            k += 1
+            time.sleep(0.005)
+        assert rec.wait(30) == 0, rec.output()
+    got, meta = read(bag)
+    js = [m for _, m in got["/joint_states"]]
+    assert 100 < len(js) <= k and meta["/joint_states"] == len(js)
+    assert [int(m.velocity[0]) for m in js] == list(range(len(js)))
+    assert all(m.position[0] == pytest.approx(0.001 * m.velocity[0], abs=1e-15) for m in js)
+    assert set(meta) == {"/joint_states", "/servo/segment", "/wing/points", "/wing/modal_state",
+                         "/flap_angle_cmd", "/flap_sine_cmd"}
+
+
+def test_sqlite3_transient_local_and_best_effort_publishers(tmp_path):
+    """A transient-local segment published before the recorder starts is recorded (late
+    joiner); a best-effort wing/points publisher is recorded too (the subscription adapts)."""
+    bag = tmp_path / "bag"
+    with RosHarness("pub_qos") as h:
+        seg_pub = h.publisher("servo/segment", Float64MultiArray,
+                              QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        seg_pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
+        pts = h.publisher("wing/points", PointCloud2, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        rec = start_recorder(bag, "--storage", "sqlite3")
+        with rec:
+            assert h.wait_for_subscribers(pts, 1, 20)
+            time.sleep(0.3)
+            for k in range(20):
+                pts.publish(cloud(k, 8))
+                time.sleep(0.01)
+            time.sleep(0.3)
+            assert rec.stop(signal.SIGINT) == 0, rec.output()
+    assert list(bag.glob("*.db3")), list(bag.iterdir())
+    got, meta = read(bag)
+    assert [list(m.data) for _, m in got["/servo/segment"]] == [[1.0, 2.0, 3.0]]
+    assert len(got["/wing/points"]) >= 15   # best effort on loopback: normally all 20
+    assert [m.width for _, m in got["/wing/points"]] == [8] * len(got["/wing/points"])
+
+
+def test_duration_stops_the_recording(tmp_path):
+    bag = tmp_path / "bag"
+    r = subprocess.run([sys.executable, "-m", "efw_ros.cli", "record", "--out", str(bag), "--duration", "0.5",
+                        "flap_angle_cmd"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "/flap_angle_cmd" in r.stdout and "0 messages" in r.stdout
+    _, meta = read(bag)
+    assert meta == {"/flap_angle_cmd": 0}
+
+
+@pytest.mark.parametrize("case", ["exists", "no_parent", "duration", "storage"])
+def test_bad_arguments_exit_2_with_one_line(tmp_path, case):
+    (tmp_path / "taken").mkdir()
+    out = {"exists": tmp_path / "taken", "no_parent": tmp_path / "missing" / "bag"}.get(case, tmp_path / "bag")
+    extra = {"duration": ["--duration", "-1"], "storage": ["--storage", "rosbag1"]}.get(case, [])
+    r = subprocess.run([sys.executable, "-m", "efw_ros.cli", "record", "--out", str(out), *extra],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 if case != "storage" else lines[-1].startswith("usage") or "invalid choice" in lines[-1]
+    assert ("out" in lines[-1]) if case in ("exists", "no_parent") else True
+    assert ("duration" in lines[-1]) if case == "duration" else True

@@ -113,7 +113,7 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
         fig.colorbar(pm, ax=ax, label="|A1| / (|Γ_r| γ_max)")
     fig.suptitle("Steady modal amplitude A1 (Eq. 43), cf. the paper's Fig. 2", fontsize=10)
     fig.tight_layout()
-    p2 = out / "sensitivity_fig2.png"
+    p2 = out / "fig2_sensitivity.png"
     fig.savefig(p2, dpi=90)
     plt.close(fig)
 
@@ -127,7 +127,7 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    p3 = out / "sensitivity_fig3.png"
+    p3 = out / "fig3_sensitivity_resonance.png"
     fig.savefig(p3, dpi=90)
     plt.close(fig)
     return [p2, p3]

@@ -88,7 +88,7 @@ def test_bad_input_names_the_field():
 
 def test_plot_sensitivity_writes_two_small_pngs(tmp_path):
     paths = sens.plot_sensitivity(tmp_path)
-    assert [p.name for p in paths] == ["sensitivity_fig2.png", "sensitivity_fig3.png"]
+    assert [p.name for p in paths] == ["fig2_sensitivity.png", "fig3_sensitivity_resonance.png"]
     for p in paths:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n"

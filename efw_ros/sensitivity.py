@@ -120,6 +120,10 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     zr = np.logspace(-3, np.log10(0.99), 200)
     fig, ax = plt.subplots(figsize=(5.5, 4))
     ax.loglog(zr, resonance_amplitude(zr, zeta_c), lw=2, label="|A1|, ω_f = ω_r = ω_c")
+    if zeta_c ** 2 < 0.5:   # |G| peaks at ω = ω_c√(1−2ζ_c²): the larger |A1| there (docs/errata.md E7)
+        rho = np.sqrt(1.0 - 2.0 * zeta_c ** 2)
+        ax.loglog(zr, steady_amplitude(rho, rho, 1.0, zr, zeta_c), "--", lw=1.2,
+                  label=f"|A1|, ω_f = ω_r = {rho:.3f} ω_c")
     ax.set_xlabel("structural damping ratio ζ_r")
     ax.set_ylabel("|A1| / (|Γ_r| γ_max)")
     ax.set_title(f"Steady amplitude at resonance (ζ_c = {zeta_c:g}), cf. Fig. 3\n|A1| = |Γ_r|γ_max/(4ζ_cζ_r)",

@@ -93,3 +93,13 @@ def test_plot_sensitivity_writes_two_small_pngs(tmp_path):
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
         assert 5_000 < len(data) < 150_000
+
+
+def test_peak_over_safr_is_at_the_servo_gain_peak_not_at_one():
+    # docs/errata.md E7: at ω_f = ω_r, |A1| = |G(iω_f)|/(2ζ_r), largest at ω_r/ω_c = √(1−2ζ_c²)
+    zr, zc = 0.07, 0.5
+    rho = np.linspace(0.05, 2.0, 39001)
+    a = sens.steady_amplitude(rho, rho, 1.0, zr, zc)
+    assert rho[np.argmax(a)] == pytest.approx(math.sqrt(1 - 2 * zc ** 2), abs=1e-4)
+    assert a.max() == pytest.approx(1 / (2 * zr) / (2 * zc * math.sqrt(1 - zc ** 2)), rel=1e-8)
+    assert a.max() / float(sens.resonance_amplitude(zr, zc)) == pytest.approx(1.1547, abs=1e-4)

@@ -209,26 +209,35 @@ class SegmentResponse:
     def _build(self) -> None:
         """Spectral form per subsystem, sharing the driver's poles exactly.
 
-        Driver G = command generator (+ servo): Schur form once. Mode r: the 2 + n_G system
-        [[M_r, K_r], [0, G]] (M_r the mode, K_r its forcing by the driver) has the Schur form
-        [[T_M, Z_Mᴴ K_r Z_G], [0, U_G]] assembled from the two parts, so every mode sees
-        bitwise the same driver poles, no mode's rows mix with another's, and the terms of equal
-        poles are summed into one column. A mode with zero coupling is a free oscillator."""
+        The command's constant part c is taken out exactly: the servo's equilibrium under c is
+        γ = c (γ̈ = 0), a point force c deflects mode r statically by φ_r c/ω_r². The remaining
+        driver G = sine generator [s, k] (+ servo [γ − c, γ̇]) gets its Schur form once. Mode r:
+        the 2 + n_G system [[M_r, K_r], [0, G]] (M_r the mode, K_r its forcing by the driver) has
+        the Schur form [[T_M, Z_Mᴴ K_r Z_G], [0, U_G]] assembled from the two parts, so every mode
+        sees bitwise the same driver poles, no mode's rows mix with another's, and the terms of
+        equal poles are summed into one column. An unforced mode is a free oscillator; a system
+        at rest contributes exactly nothing."""
         n, cmd = self.n_modes, self.command
         rows = self.n_rows
         if cmd.is_constant:
-            gen_A = np.zeros((1, 1))
-            gen_x0 = np.array([cmd.constant_value])
-            gen_in = np.array([1.0])                    # γ_in (or F) = c
+            c = cmd.constant_value
+            gen_A = np.zeros((0, 0))
+            gen_x0 = np.zeros(0)
+            gen_in = np.zeros(0)
         else:
+            c = cmd.offset
             W = cmd.omega
-            gen_A = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, W], [0.0, -W, 0.0]])
-            gen_x0 = np.array([cmd.offset, cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)])
-            gen_in = np.array([1.0, 1.0, 0.0])          # γ_in = c + s
+            gen_A = np.array([[0.0, W], [-W, 0.0]])
+            gen_x0 = np.array([cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)])
+            gen_in = np.array([1.0, 0.0])               # γ_in − c (or F − c) = s
         ng = gen_A.shape[0]
+        const = np.zeros(rows)                          # the exact equilibrium under c
+        eta0, eta_dot0 = self.eta0, self.eta_dot0
         if self.force_mode:
-            G, xg0, u = gen_A, gen_x0, gen_in           # F(τ) = u·x_G
+            G, xg0, u = gen_A, gen_x0, gen_in           # F(τ) − c = u·x_G
             Cg = np.zeros((0, ng))
+            const[self.eta_rows] = self.coupling * c / self.omega ** 2
+            eta0 = eta0 - const[self.eta_rows]
         else:
             zc, wc = self.servo.zeta_c, self.servo.omega_c
             N = ng + 2
@@ -240,16 +249,20 @@ class SegmentResponse:
             u[ng + 1] = -2.0 * zc * wc
             G[ng, ng + 1] = 1.0
             G[ng + 1] = u
-            xg0 = np.concatenate([gen_x0, [self.gamma0, self.gamma_dot0]])
+            xg0 = np.concatenate([gen_x0, [self.gamma0 - c, self.gamma_dot0]])
             Cg = np.zeros((3, N))
             Cg[ROW_GAMMA, ng] = 1.0
             Cg[ROW_GAMMA_DOT, ng + 1] = 1.0
             Cg[ROW_GAMMA_DDOT] = u
-        y0 = np.zeros(rows)
-        y0[:Cg.shape[0]] = Cg @ xg0
+            const[ROW_GAMMA] = c
+        y0 = const.copy()
+        y0[:Cg.shape[0]] += Cg @ xg0
+        if not self.force_mode:
+            y0[ROW_GAMMA] = self.gamma0
         y0[self.eta_rows] = self.eta0
         y0[self.eta_dot_rows] = self.eta_dot0
         self._y0 = y0
+        self._const = const
         driver_at_rest = not np.any(xg0 != 0.0)
         parts: List[Tuple[np.ndarray, _Spectral]] = []
         if not driver_at_rest:
@@ -259,7 +272,7 @@ class SegmentResponse:
         nG = G.shape[0]
         for r in range(n):
             w, z, g = self.omega[r], self.zeta[r], self.coupling[r]
-            xm0 = np.array([self.eta0[r], self.eta_dot0[r]])
+            xm0 = np.array([eta0[r], eta_dot0[r]])
             idx = np.array([3 + r, 3 + n + r])
             forced = g != 0.0 and not driver_at_rest
             if not forced and not np.any(xm0 != 0.0):
@@ -311,6 +324,7 @@ class SegmentResponse:
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
         y = (self.residues @ np.exp(np.multiply.outer(self.poles, t))).real
+        y += self._const[:, None]
         for idx, cl in self._clusters:
             _add_clusters(y, idx, [cl], t)
         zero = t == 0.0
@@ -322,7 +336,7 @@ class SegmentResponse:
         """Rows at one instant τ [s] (the fast path): shape (3+2n,)."""
         if tau == 0.0:
             return self._y0.copy()
-        y = (self.residues @ np.exp(self.poles * tau)).real
+        y = (self.residues @ np.exp(self.poles * tau)).real + self._const
         if self._clusters:
             y = y[:, None]
             t = np.array([float(tau)])

@@ -1,0 +1,59 @@
+"""``efw response``: the exact closed-form servo and modal response over a scenario, as CSV."""
+from __future__ import annotations
+
+import sys
+
+HELP = "exact closed-form response (γ, γ̇, γ̈, η_r) over a scenario, written as CSV"
+
+
+def add_arguments(p) -> None:
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--modes", metavar="FILE", help="modal model: .npz, tables .yaml (config/paper_modes.yaml), CalculiX .dat/.frd")
+    src.add_argument("--config", metavar="WING_YAML", help="wing YAML: FEM modes (cached)")
+    p.add_argument("--scenario", metavar="YAML", default=None,
+                   help="scenario YAML (default: the installed config/scenario_paper.yaml)")
+    p.add_argument("--t-end", type=float, default=None, help="end time [s] (default: the scenario's t_end, else 10)")
+    p.add_argument("--dt", type=float, default=0.001, help="output step [s] (default 0.001)")
+    p.add_argument("--n-modes", type=int, default=None, help="use only the first N modes")
+    p.add_argument("--csv", metavar="FILE", default="-", help="output CSV (default: stdout)")
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..errors import InputError, require_finite
+    from ..modal_model import load_modal_model, modal_model_for
+    from ..scenario import NS_PER_S, load_scenario
+    from ..wing_config import installed_config, load_wing_config
+
+    if args.modes is not None:
+        model = load_modal_model(args.modes)
+    else:
+        model = modal_model_for(load_wing_config(args.config))
+    if args.n_modes is not None:
+        model = model.truncated(args.n_modes)
+    scenario = load_scenario(args.scenario if args.scenario else installed_config("scenario_paper.yaml"))
+    t_end = args.t_end if args.t_end is not None else (scenario.t_end or 10.0)
+    t_end = require_finite("--t-end", t_end, positive=True)
+    dt = require_finite("--dt", args.dt, positive=True)
+    end_ns, dt_ns = int(round(t_end * NS_PER_S)), int(round(dt * NS_PER_S))
+    if dt_ns < 1:
+        raise InputError("--dt", f"must be at least 1 ns, got {dt}")
+    n_t = end_ns // dt_ns + 1
+    if n_t > 50_000_000:
+        raise InputError("--dt", f"{n_t} output rows: choose a larger --dt or a smaller --t-end")
+    t_ns = np.arange(n_t, dtype=np.int64) * dt_ns
+    y, _ = scenario.timeline(model).evaluate(t_ns)
+    n = model.n_modes
+    header = ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r + 1}" for r in range(n)]
+    table = np.column_stack([t_ns * 1e-9, y[:3 + n].T])
+    out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
+    try:
+        out.write(",".join(header) + "\n")
+        np.savetxt(out, table, delimiter=",", fmt=["%.15g"] + ["%.17g"] * (table.shape[1] - 1))
+    finally:
+        if out is not sys.stdout:
+            out.close()
+    if args.csv != "-":
+        print(f"efw response: wrote {n_t} rows x {len(header)} columns to {args.csv}", file=sys.stderr)
+    return 0

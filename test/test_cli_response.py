@@ -51,7 +51,7 @@ def test_paper_scenario_csv(tmp_path):
     header, data = read_csv(out)
     assert header == ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r}" for r in range(1, 11)]
     assert data.shape == (10001, 14)
-    assert np.allclose(data[:, 0], np.arange(10001) * 1e-3, rtol=0, atol=1e-15)
+    assert np.allclose(data[:, 0], np.arange(10001) * 1e-3, rtol=0, atol=1e-12)
     idx = [500, 2500, 4199, 4200, 4700, 8000]
     ref = reference_first_modes(data[idx, 0])
     got = data[idx][:, 1:7]

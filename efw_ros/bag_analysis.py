@@ -40,6 +40,7 @@ TYPES = {
 GAMMA_TOL = 1e-9      # rad: segment continuity, as wing_node
 GAMMA_DOT_TOL = 1e-7  # rad/s
 MAX_GIF_FRAMES = 100
+VIEW_ELEV, VIEW_AZIM = 12.0, 215.0   # from behind and above the right wing (REP 103: x forward, y left)
 
 
 @dataclass
@@ -275,15 +276,9 @@ def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) from Timeline rows ``y`` (Eq. 58–62), the way
     wing_node computes them."""
     from .kinematics import deformed_positions, elastic_displacement
-    n = model.n_modes
-    eta = y[3:3 + n]
-    xyz = np.empty((y.shape[1], model.n_nodes, 3))
-    w_all = np.empty((y.shape[1], model.n_nodes))
-    for k in range(y.shape[1]):
-        w = elastic_displacement(model.shapes, eta[:, k])
-        xyz[k] = deformed_positions(model.nodes, w, float(y[0, k]), frame="rep103")
-        w_all[k] = w
-    return xyz, w_all
+    eta = y[3:3 + model.n_modes]
+    w = elastic_displacement(model.shapes, eta)            # (n_t, n_nodes)
+    return deformed_positions(model.nodes, w, y[0], frame="rep103"), w
 
 
 def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
@@ -442,12 +437,16 @@ def _draw_wing(ax, pts: np.ndarray, shape, wmax: float, cmap, limits):
     W = pts[:, 3].reshape(shape)
     colors = cmap(Normalize(-wmax, wmax)(W))
     ax.plot_surface(X, Y, Z, facecolors=colors, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
-    ax.plot([0], [0], [0], "k+", ms=6)
     (x0, x1), (y0, y1), (z0, z1) = limits
+    ax.plot([x0, x1], [0, 0], [0, 0], "k-", lw=1.0)        # hinge axis (x)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_zlim(z0, z1)
     ax.set_box_aspect((x1 - x0, y1 - y0, z1 - z0))
+    ax.set_xticklabels([])
+    ax.set_yticklabels([])
+    ax.set_zticklabels([])
+    ax.view_init(elev=VIEW_ELEV, azim=VIEW_AZIM)
 
 
 def _limits(points: np.ndarray):
@@ -458,7 +457,7 @@ def _limits(points: np.ndarray):
 
 
 def first_cycle_indices(rec: Recording, segments, n: int = 9) -> Tuple[np.ndarray, float]:
-    """Indices of the recorded clouds nearest to n instants evenly spread over the first
+    """Indices of the first recorded clouds at or after n instants evenly spread over the first
     flapping cycle (from the first sine segment), and that cycle's period [s]."""
     sine = next((s for s in segments if not s.command.is_constant), None)
     if sine is None:
@@ -466,10 +465,7 @@ def first_cycle_indices(rec: Recording, segments, n: int = 9) -> Tuple[np.ndarra
     else:
         t0, period = int(sine.t0_ns), 1.0 / sine.command.frequency_hz
     want = t0 + np.round(np.linspace(0.0, period, n) / NS).astype(np.int64)
-    idx = np.clip(np.searchsorted(rec.points_t_ns, want), 0, rec.points_t_ns.size - 1)
-    prev = np.clip(idx - 1, 0, None)
-    closer = np.abs(rec.points_t_ns[prev] - want) < np.abs(rec.points_t_ns[idx] - want)
-    return np.where(closer, prev, idx), period
+    return np.clip(np.searchsorted(rec.points_t_ns, want), 0, rec.points_t_ns.size - 1), period
 
 
 def plot_first_cycle(rec: Recording, segments, model, t_ref_ns: int, path) -> Path:
@@ -481,16 +477,15 @@ def plot_first_cycle(rec: Recording, segments, model, t_ref_ns: int, path) -> Pa
     wmax = max(float(np.max(np.abs(rec.points[idx, :, 3]))), 1e-12)
     cmap = plt.get_cmap("coolwarm")
     lim = _limits(rec.points[idx])
-    fig = plt.figure(figsize=(9.0, 8.0), dpi=72)
+    fig = plt.figure(figsize=(9.0, 7.6), dpi=72)
+    fig.subplots_adjust(left=0.0, right=0.86, bottom=0.0, top=0.93, wspace=0.0, hspace=0.05)
     for n, k in enumerate(idx):
         ax = fig.add_subplot(3, 3, n + 1, projection="3d")
         _draw_wing(ax, rec.points[k], shape, wmax, cmap, lim)
-        ax.view_init(elev=18, azim=-60)
-        ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:.3f} s", fontsize=8)
-        ax.tick_params(labelsize=5)
+        ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:.3f} s", fontsize=9, pad=0)
     sm = cm.ScalarMappable(cmap=cmap)
     sm.set_clim(-1e3 * wmax, 1e3 * wmax)
-    fig.colorbar(sm, ax=fig.axes, shrink=0.5, label="w [mm]")
+    fig.colorbar(sm, cax=fig.add_axes([0.88, 0.25, 0.02, 0.5]), label="elastic displacement w [mm]")
     frame = rec.points_frame or "wing frame"
     fig.suptitle(f"Wing over the first cycle ({period:.2f} s), positions in {frame}, cf. Fig. 12", fontsize=10)
     fig.savefig(path)
@@ -515,8 +510,6 @@ def animate(rec: Recording, model, t_ref_ns: int, path, max_frames: int = MAX_GI
         ax.clear()
         k = idx[i]
         _draw_wing(ax, rec.points[k], shape, wmax, cmap, lim)
-        ax.view_init(elev=18, azim=-60)
-        ax.tick_params(labelsize=5)
         ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:5.2f} s   w_max = {1e3 * wmax:.1f} mm", fontsize=8)
         return []
 

@@ -116,6 +116,7 @@ def _make_player():
 
 def main(args=None) -> int:
     import rclpy
+    import rclpy.logging
     from rclpy.exceptions import ParameterException
     logger = rclpy.logging.get_logger("command_player")
     try:

@@ -29,7 +29,7 @@ def add_arguments(p) -> None:
     p.add_argument("--scenario", default=None, help="scenario YAML (default: the installed scenario_paper.yaml)")
     p.add_argument("--config", default=None, help="wing YAML (default: the installed rrs_wing.yaml)")
     p.add_argument("--duration", type=float, default=None,
-                   help="seconds recorded after the first command (default: the scenario's duration, else 10)")
+                   help="seconds recorded after the first command (default: the scenario's t_end, else 10)")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds allowed for the nodes to come up")
@@ -49,7 +49,8 @@ class _Proc:
         return self.proc.poll() is None
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def tail(self, n: int = 8) -> str:
@@ -66,7 +67,8 @@ class _Proc:
                 except ProcessLookupError:
                     pass
                 self.proc.wait(timeout=5)
-        self._log.close()
+        if not self._log.closed:
+            self._log.close()
         return self.proc.returncode
 
 
@@ -98,13 +100,15 @@ def _wait_for(pred, timeout: float, procs: List[_Proc], what: str) -> None:
     raise RuntimeError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
-def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, cache_dir: str) -> Path:
+def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, cache_dir: str,
+                 damping: List[float]) -> Path:
     import yaml
     data = {
         "servo_node": {"ros__parameters": {"zeta_c": float(scenario.servo.zeta_c),
                                            "omega_c": float(scenario.servo.omega_c),
                                            "initial_angle": float(scenario.initial_angle)}},
-        "wing_node": {"ros__parameters": {"wing_config": str(wing_config), "cache_dir": cache_dir}},
+        "wing_node": {"ros__parameters": {"wing_config": str(wing_config), "cache_dir": cache_dir,
+                                          "modal_damping": [float(z) for z in damping]}},
         "command_player": {"ros__parameters": {"scenario": str(scenario_path), "min_subscribers": 2,
                                                "wait_for_subscribers": 30.0}},
     }
@@ -133,7 +137,7 @@ def run(args) -> int:
     scenario = load_scenario(scenario_path)
     wing_path = Path(args.config) if args.config else installed_config("rrs_wing.yaml")
     cfg = load_wing_config(wing_path)
-    duration = args.duration if args.duration is not None else float(getattr(scenario, "duration", None) or 10.0)
+    duration = args.duration if args.duration is not None else float(scenario.t_end or 10.0)
     if not duration > 0:
         raise InputError("duration", f"must be > 0 s, got {duration}")
     out = _writable_dir(args.out)
@@ -148,7 +152,8 @@ def run(args) -> int:
 
     env = demo_environment()
     work = Path(tempfile.mkdtemp(prefix="efw_demo_"))
-    params = _params_file(work / "params.yaml", scenario, wing_path, scenario_path, cache_dir)
+    damping = [scenario.modal_damping] if scenario.modal_damping is not None else list(cfg.modes.damping)
+    params = _params_file(work / "params.yaml", scenario, wing_path, scenario_path, cache_dir, damping)
     py = sys.executable
     ros = ["--ros-args", "--params-file", str(params)]
     say(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery on localhost, node logs in {work}")
@@ -176,6 +181,7 @@ def run(args) -> int:
         t0 = time.monotonic()
         say(f"scenario {scenario_path.name} started: recording {duration:g} s")
         next_tick = 1.0
+        tty = sys.stdout.isatty()
         while True:
             el = time.monotonic() - t0
             if el >= duration:
@@ -186,10 +192,15 @@ def run(args) -> int:
             if player.proc.poll() not in (None, 0):
                 raise RuntimeError(f"command_player failed with status {player.proc.returncode}:\n{player.tail()}")
             if el >= next_tick:
-                print(f"\r  t = {el:4.1f} / {duration:g} s", end="", flush=True)
-                next_tick += 1.0
+                if tty:
+                    print(f"\r  t = {el:4.1f} / {duration:g} s", end="", flush=True)
+                    next_tick += 0.5
+                else:
+                    print(f"  t = {el:4.1f} / {duration:g} s", flush=True)
+                    next_tick += 2.0
             time.sleep(0.05)
-        print(f"\r  t = {duration:4.1f} / {duration:g} s", flush=True)
+        if tty:
+            print(f"\r  t = {duration:4.1f} / {duration:g} s", flush=True)
         if player.alive():
             player.proc.wait(timeout=10)
         if player.proc.returncode != 0:
@@ -202,7 +213,7 @@ def run(args) -> int:
             p.stop()
         say("nodes stopped; analysing the bag")
         n_modes = cfg.modes.count
-        model = model_from_parameters(str(wing_path), "", n_modes, list(cfg.modes.damping_per_mode()[:1]), cache_dir)
+        model = model_from_parameters(str(wing_path), "", n_modes, damping, cache_dir)
         result = analyze(bag, out, model, gif=not args.no_gif, model_label=wing_path.name)
         k, r = result.key, result.reevaluation
         say("done")

@@ -1,0 +1,195 @@
+"""efw analyze without ROS: synthetic rosbag2 bags written with rosbags (what ros2 bag record
+writes), decoded, re-evaluated and reported; bad input exits 2 with one line."""
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from efw_ros import bag_analysis as ba
+from efw_ros.kinematics import deformed_positions, elastic_displacement
+from efw_ros.modal_model import modal_model_for
+from efw_ros.ros_messages import SEGMENT_LABEL, segment_values
+from efw_ros.scenario import Scenario
+from efw_ros.servo import FlapCommand, Servo
+from efw_ros.wing_config import load_wing_config
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
+T0 = 1_700_000_000_000_000_000     # a wall-clock-like start [ns]
+SCENARIO = Scenario(Servo(0.5, 6.0), 0.0, ((0.0, FlapCommand.sine(math.radians(20.0), 2.0)),
+                                           (0.8, FlapCommand.hold(math.radians(4.0)))))
+
+
+@pytest.fixture(scope="module")
+def small_wing(tmp_path_factory):
+    """A 6 x 4 element wing with 4 modes (35 nodes): quick to solve."""
+    d = tmp_path_factory.mktemp("wing")
+    cfg = yaml.safe_load(open(ba.Path(__file__).resolve().parents[1] / "config" / "rrs_wing.yaml"))
+    cfg["mesh"] = {"span_elements": 6, "chord_elements": 4}
+    cfg["modes"] = {"count": 4, "damping": 0.07}
+    path = d / "small_wing.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    model = modal_model_for(load_wing_config(path), cache_dir=d / "cache")
+    return path, model, d / "cache"
+
+
+def _stamp(t_ns):
+    return T["builtin_interfaces/msg/Time"](sec=int(t_ns) // 10**9, nanosec=int(t_ns) % 10**9)
+
+
+def _header(t_ns, frame=""):
+    return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
+
+
+def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None):
+    """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
+    first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz."""
+    tl = SCENARIO.timeline(model, t0_ns=T0)
+    segs = tl.segments
+    hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
+    seg_list = [hold0] + segs     # the initial hold at rest, then the two commands
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    msgs = []
+    for s in seg_list:
+        dim = T["std_msgs/msg/MultiArrayDimension"](label=SEGMENT_LABEL, size=10, stride=10)
+        m = T["std_msgs/msg/Float64MultiArray"](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[dim], data_offset=0),
+                                                data=np.array(segment_values(s)))
+        msgs.append(("servo/segment", s.t0_ns + 1000, m))
+    tj = np.arange(T0 - 400_000_000, T0 + int(t_end * 1e9), 5_000_000, dtype=np.int64)
+    st = tl.state(np.clip(tj, T0, None))
+    for k, t in enumerate(tj):
+        m = T["sensor_msgs/msg/JointState"](header=_header(t), name=["flap"], position=np.array([st.gamma[k]]),
+                                            velocity=np.array([st.gamma_dot[k]]), effort=np.zeros(0))
+        msgs.append(("joint_states", int(t) + 500_000, m))
+    tp = np.arange(T0, T0 + int(t_end * 1e9), 10_000_000, dtype=np.int64)
+    sp = tl.state(tp)
+    w = elastic_displacement(model.shapes, sp.eta)
+    xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103")
+    fields = [T["sensor_msgs/msg/PointField"](name=c, offset=4 * i, datatype=7, count=1) for i, c in enumerate("xyzw")]
+    for k, t in enumerate(tp):
+        buf = np.empty((model.n_nodes, 4), "<f4")
+        buf[:, :3] = xyz[k]
+        buf[:, 3] = w[k]
+        if perturb is not None and k == perturb:
+            buf[7, 2] += 1e-3
+        m = T["sensor_msgs/msg/PointCloud2"](header=_header(t, "wing_hinge"), height=1, width=model.n_nodes,
+                                             fields=fields, is_bigendian=False, point_step=16,
+                                             row_step=16 * model.n_nodes, data=np.frombuffer(buf.tobytes(), np.uint8),
+                                             is_dense=True)
+        msgs.append(("wing/points", int(t) + 700_000, m))
+        names = [f"mode_{r + 1}" for r in range(model.n_modes)]
+        mm = T["sensor_msgs/msg/JointState"](header=_header(t, "wing_hinge"), name=names, position=sp.eta[:, k].copy(),
+                                             velocity=sp.eta_dot[:, k].copy(), effort=np.zeros(0))
+        msgs.append(("wing/modal_state", int(t) + 700_000, mm))
+    msgs.append(("flap_sine_cmd", T0 - 1000, T["std_msgs/msg/Float64MultiArray"](
+        layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=np.array([math.radians(20.0), 2.0, 0.0]))))
+    msgs.append(("flap_angle_cmd", T0 + 800_000_000 - 1000, T["std_msgs/msg/Float64"](data=math.radians(4.0))))
+    if topics is not None:
+        msgs = [m for m in msgs if m[0] in topics]
+    with Writer(path, version=9, storage_plugin=plugin) as wr:
+        conns = {}
+        for topic, t, m in sorted(msgs, key=lambda x: x[1]):
+            if topic not in conns:
+                conns[topic] = wr.add_connection(f"{ns}/{topic}", m.__msgtype__, typestore=TS)
+            wr.write(conns[topic], t, TS.serialize_cdr(m, m.__msgtype__))
+    return tl, tp, w
+
+
+class SimpleSeg:
+    def __init__(self, t0_ns, command, servo, gamma0, gamma_dot0):
+        self.t0_ns, self.command, self.servo, self.gamma0, self.gamma_dot0 = t0_ns, command, servo, gamma0, gamma_dot0
+
+
+def efw(*args):
+    return subprocess.run([sys.executable, "-m", "efw_ros.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("storage,ns", [("mcap", ""), ("sqlite3", "/robot1")])
+def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
+    wing, model, cache = small_wing
+    bag = tmp_path / "bag"
+    tl, tp, w = write_bag(bag, model, storage=storage, ns=ns)
+    out = tmp_path / "out"
+    gif = storage == "mcap"
+    r = efw("analyze", str(bag), "--out", str(out), "--config", str(wing), "--cache-dir", str(cache),
+            *([] if gif else ["--no-gif"]))
+    assert r.returncode == 0, r.stderr
+    for name in ("demo_flap_angle.png", "demo_node_histories.png", "demo_first_cycle.png", "report.md"):
+        assert (out / name).stat().st_size > 1000
+    assert (out / "demo_wing.gif").exists() == gif
+    if gif:
+        from PIL import Image
+        with Image.open(out / "demo_wing.gif") as im:
+            assert im.n_frames == ba.MAX_GIF_FRAMES
+    rep = (out / "report.md").read_text()
+    # the key numbers, computed here straight from the core timeline at the same instants
+    k, j = np.unravel_index(np.argmax(np.abs(w)), w.shape)
+    m = re.search(r"peak elastic displacement: ([-+]\d+\.\d+) mm at .* \(node (\d+)\), t = (\d+\.\d+) s", rep)
+    assert m, rep
+    assert float(m.group(1)) == pytest.approx(1e3 * w[k, j], abs=1.5e-3)
+    assert int(m.group(2)) == j == 34            # the trailing-edge tip of the 6 x 4 mesh
+    assert float(m.group(3)) == pytest.approx((tp[k] - T0) * 1e-9, abs=1e-3)
+    m = re.search(r"TE tip ([-+]\d+\.\d+) mm, largest", rep)
+    assert float(m.group(1)) == pytest.approx(1e3 * w[-1, 34], abs=1.5e-3)
+    # re-evaluation: γ exact, points to float32 rounding
+    a = ba.analyze(bag, tmp_path / "out2", model, gif=False)
+    assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
+    assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
+    assert a.reevaluation.restarts == 0
+    assert a.recording.counts[f"{ns}/wing/points"] == tp.size
+    assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
+
+
+def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):
+    """One z value off by 1 mm in one cloud: the re-evaluation reports 1 mm."""
+    _, model, _ = small_wing
+    bag = tmp_path / "bag"
+    write_bag(bag, model, perturb=50)
+    r = ba.reevaluate(ba.read_bag(bag), model)
+    assert r.points_xyz == pytest.approx(1e-3, rel=1e-3)
+    assert r.gamma < 1e-12
+
+
+def _one_line_exit_2(r, word):
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("efw analyze: error:") and word in lines[0], lines
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, small_wing):
+    wing, model, cache = small_wing
+    common = ["--config", str(wing), "--cache-dir", str(cache)]
+    _one_line_exit_2(efw("analyze", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), *common), "bag")
+    corrupt = tmp_path / "corrupt"
+    corrupt.mkdir()
+    (corrupt / "metadata.yaml").write_text("rosbag2_bagfile_information: [this is not a bag\n")
+    _one_line_exit_2(efw("analyze", str(corrupt), "--out", str(tmp_path / "o"), *common), "bag")
+    good = tmp_path / "good"
+    write_bag(good, model)
+    trunc = tmp_path / "trunc"
+    trunc.mkdir()
+    (trunc / "metadata.yaml").write_text((good / "metadata.yaml").read_text())
+    (mcap,) = good.glob("*.mcap")
+    data = mcap.read_bytes()
+    (trunc / mcap.name).write_bytes(data[: len(data) // 2])
+    _one_line_exit_2(efw("analyze", str(trunc), "--out", str(tmp_path / "o"), *common), "bag")
+    other = tmp_path / "other"
+    with Writer(other, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
+        c = wr.add_connection("/chatter", "std_msgs/msg/String", typestore=TS)
+        wr.write(c, 1, TS.serialize_cdr(T["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    _one_line_exit_2(efw("analyze", str(other), "--out", str(tmp_path / "o"), *common), "none of the efw_ros topics")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    _one_line_exit_2(efw("analyze", str(good), "--out", str(blocker / "sub"), *common), "out")
+    # the modal model of another wing: the node counts differ
+    _one_line_exit_2(efw("analyze", str(good), "--out", str(tmp_path / "o")), "config")
+    # no servo/segment: nothing to re-evaluate
+    noseg = tmp_path / "noseg"
+    write_bag(noseg, model, topics={"joint_states", "wing/points"})
+    _one_line_exit_2(efw("analyze", str(noseg), "--out", str(tmp_path / "o"), *common), "servo/segment")

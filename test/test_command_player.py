@@ -1,0 +1,88 @@
+"""command_player: a scenario YAML onto flap_sine_cmd / flap_angle_cmd at its times, then exit 0."""
+import math
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from std_msgs.msg import Float64, Float64MultiArray
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from nodetools import NodeProcess, RosHarness, run_to_exit  # noqa: E402
+
+from efw_ros.command_player import ANGLE_TOPIC, SINE_TOPIC, command_messages  # noqa: E402
+from efw_ros.errors import InputError  # noqa: E402
+from efw_ros.scenario import Scenario, load_scenario  # noqa: E402
+from efw_ros.servo import FlapCommand, Servo  # noqa: E402
+
+SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
+initial_angle_deg: 0.0
+commands:
+  - {t: 0.0, sine: {amplitude_deg: 20.0, frequency_hz: 2.0, offset_deg: 1.0}}
+  - {t: 0.6, hold: {angle_deg: 4.0}}
+  - {t: 1.2, hold: {angle: 0.01}}
+"""
+
+
+def test_paper_scenario_messages(config_dir):
+    msgs = command_messages(load_scenario(config_dir / "scenario_paper.yaml"))
+    assert msgs == [(0, SINE_TOPIC, [math.radians(30.0), 1.0, 0.0]),
+                    (4_200_000_000, ANGLE_TOPIC, [math.radians(5.0)])]
+
+
+def test_a_phase_cannot_be_played():
+    sc = Scenario(Servo(0.5, 6.0), 0.0, ((0.0, FlapCommand.sine(0.1, 1.0, phase=0.3)),))
+    with pytest.raises(InputError) as e:
+        command_messages(sc)
+    assert e.value.field == "commands[0].phase"
+
+
+def test_plays_the_scenario_on_time_and_exits_0(tmp_path):
+    path = tmp_path / "short.yaml"
+    path.write_text(SHORT)
+    with RosHarness("player_test") as h:
+        sines = h.subscribe(SINE_TOPIC, Float64MultiArray, 10)
+        angles = h.subscribe(ANGLE_TOPIC, Float64, 10)
+        with NodeProcess("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0}) as p:
+            assert p.wait(60) == 0, p.output()
+            log = p.output()
+        assert h.wait_for(lambda: len(sines) == 1 and len(angles) == 2, 5)
+        (ts, s), = sines.items
+        (ta1, a1), (ta2, a2) = angles.items
+        assert list(s.data) == pytest.approx([math.radians(20.0), 2.0, math.radians(1.0)], abs=1e-15)
+        assert a1.data == pytest.approx(math.radians(4.0), abs=1e-15) and a2.data == 0.01
+        # the schedule (0, 0.6, 1.2 s) as received: order and spacing, loosely (loopback delivery)
+        assert 0.45 < (ta1 - ts) * 1e-9 < 0.9 and 0.45 < (ta2 - ta1) * 1e-9 < 0.9
+        assert "scenario done" in log
+
+
+def test_start_time_parameter(tmp_path):
+    path = tmp_path / "one.yaml"
+    path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.2, hold: {angle_deg: 2.0}}\n")
+    with RosHarness("player_start") as h:
+        angles = h.subscribe(ANGLE_TOPIC, Float64, 10)
+        start = time.time() + 2.0
+        with NodeProcess("efw_ros.command_player", {"scenario": str(path), "start_time": start}) as p:
+            assert p.wait(60) == 0, p.output()
+        assert h.wait_for(lambda: len(angles) == 1, 5)
+        received_wall = time.time() - (time.monotonic_ns() - angles.items[0][0]) * 1e-9
+        assert received_wall >= start + 0.2 - 0.01
+
+
+def test_no_subscriber_times_out_with_status_1(tmp_path):
+    path = tmp_path / "short.yaml"
+    path.write_text(SHORT)
+    rc, out = run_to_exit("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.5,
+                                                     "min_subscribers": 1}, remap={SINE_TOPIC: "nobody_sine",
+                                                                                   ANGLE_TOPIC: "nobody_angle"})
+    assert rc == 1 and "timed out" in out
+
+
+@pytest.mark.parametrize("bad,field", [("missing.yaml", "scenario"), ("phase.yaml", "commands[0].phase")])
+def test_bad_scenario_exits_2(tmp_path, bad, field):
+    (tmp_path / "phase.yaml").write_text(
+        "servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, sine: {amplitude: 0.1, frequency_hz: 1, phase: 0.5}}\n")
+    rc, out = run_to_exit("efw_ros.command_player", {"scenario": str(tmp_path / bad)})
+    assert rc == 2
+    fatal = [line for line in out.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and field in fatal[0], out

@@ -159,6 +159,27 @@ class _Spectral:
                 self.clusters.append((lam_bar, T - lam_bar * np.eye(i1 - i0), L[:, i0:i1], w[i0:i1]))
 
 
+def _fold_conjugates(lam: np.ndarray, R: np.ndarray, rtol: float = 1e-12):
+    """A is real, so Re(R' e^{λ'τ}) = Re(conj(R') e^{conj(λ')τ}): the term of a lower-half-plane
+    pole λ' whose conjugate is (to rounding, ``rtol``) an upper-half-plane pole λ joins λ's
+    residue. Halves the exponentials to evaluate; unpaired and real poles stay as they are."""
+    upper = np.nonzero(lam.imag > 0)[0]
+    lower = np.nonzero(lam.imag < 0)[0]
+    if not upper.size or not lower.size:
+        return lam, R
+    used = np.zeros(lam.shape[0], dtype=bool)
+    R = R.copy()
+    for i in upper:
+        d = np.abs(lam[lower] - np.conj(lam[i]))
+        k = int(np.argmin(d))
+        j = lower[k]
+        if not used[j] and d[k] <= rtol * max(1.0, abs(lam[i])):
+            R[:, i] += np.conj(R[:, j])
+            used[j] = True
+    keep = ~used
+    return lam[keep].copy(), R[:, keep]
+
+
 def _add_clusters(y: np.ndarray, rows, clusters, tau: np.ndarray) -> None:
     for lam_bar, N, Lc, wc in clusters:
         E = _expm_stack(N[None, :, :] * tau[:, None, None])   # (nt, p, p)
@@ -264,24 +285,66 @@ class SegmentResponse:
         self._y0 = y0
         self._const = const
         driver_at_rest = not np.any(xg0 != 0.0)
-        parts: List[Tuple[np.ndarray, _Spectral]] = []
+        tol = CLUSTER_TOL
+        nG = G.shape[0]
+        parts = []                                      # (rows, poles, residues, cluster blocks)
+        lamG = np.zeros(0, dtype=complex)
+        V = np.zeros((nG, 0), dtype=complex)
+        g_clustered = False
         if not driver_at_rest:
             Ug, Zg, dg = _balanced_schur(G)
+            spG = _Spectral(Ug, Zg, dg, np.eye(nG), xg0)  # the driver's state: Σ V_j e^{λ_j τ} + blocks
+            lamG, V = spG.lam, spG.R
+            g_clustered = bool(spG.clusters)
             if Cg.shape[0]:
-                parts.append((np.arange(3), _Spectral(Ug, Zg, dg, Cg, xg0)))
-        nG = G.shape[0]
-        for r in range(n):
-            w, z, g = self.omega[r], self.zeta[r], self.coupling[r]
+                parts.append((np.arange(3), lamG, Cg @ V, [(lb, Nc, Cg @ Lc, wc_) for lb, Nc, Lc, wc_ in spG.clusters]))
+        # mode poles μ± = −ζω ± ω√(ζ² − 1), without cancellation
+        zeta, om = self.zeta, self.omega
+        under = zeta < 1.0
+        root = np.sqrt(np.abs(zeta * zeta - 1.0))
+        mu_p = np.where(under, -zeta * om + 1j * om * root, -om / (zeta + root))
+        mu_m = np.where(under, -zeta * om - 1j * om * root, -om * (zeta + root))
+        mag = np.maximum(1.0, np.abs(mu_m))
+        forced = (self.coupling != 0.0) & (not driver_at_rest)
+        active = forced | (eta0 != 0.0) | (eta_dot0 != 0.0)
+        fast = active & (np.abs(mu_p - mu_m) > tol * mag)            # not a (nearly) double mode pole
+        if lamG.size:
+            near = np.abs(lamG[None, :] - mu_p[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
+            near |= np.abs(lamG[None, :] - mu_m[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
+            fast &= ~(forced & near.any(axis=1))
+        if g_clustered:                                  # the driver itself has a cluster block
+            fast &= ~forced
+        F = np.nonzero(fast)[0]
+        if F.size:
+            # Fast path (all poles well separated): particular part at the driver's poles, residue
+            # Γ_r(u·V_j)/((λ_j − μ+)(λ_j − μ−)), plus the free modes fitted to (η0, η̇0).
+            q = self.coupling[F, None] * (u @ V)[None, :] if lamG.size else np.zeros((F.size, 0))
+            P = q / ((lamG[None, :] - mu_p[F, None]) * (lamG[None, :] - mu_m[F, None]))
+            e0 = eta0[F] - P.sum(axis=1)
+            e1 = eta_dot0[F] - (P * lamG[None, :]).sum(axis=1)
+            mp, mm = mu_p[F], mu_m[F]
+            cp = (e1 - mm * e0) / (mp - mm)
+            cm = (mp * e0 - e1) / (mp - mm)
+            rows_F = np.concatenate([3 + F, 3 + n + F])
+            if lamG.size:
+                parts.append((rows_F, lamG, np.vstack([P, P * lamG[None, :]]), []))
+            k = F.size
+            Rm = np.zeros((2 * k, 2 * k), dtype=complex)
+            i = np.arange(k)
+            Rm[i, i], Rm[i, k + i] = cp, cm
+            Rm[k + i, i], Rm[k + i, k + i] = cp * mp, cm * mm
+            parts.append((rows_F, np.concatenate([mp, mm]), Rm, []))
+        for r in np.nonzero(active & ~fast)[0]:
+            # General path (repeated or nearly repeated poles): the mode's own Schur form
+            w, z, g = om[r], zeta[r], self.coupling[r]
             xm0 = np.array([eta0[r], eta_dot0[r]])
             idx = np.array([3 + r, 3 + n + r])
-            forced = g != 0.0 and not driver_at_rest
-            if not forced and not np.any(xm0 != 0.0):
-                continue                                 # at rest and unforced: η_r ≡ 0 exactly
             dm = np.array([1.0, 2.0 ** round(math.log2(w))])
             Mh = np.array([[0.0, dm[1]], [-w * w / dm[1], -2.0 * z * w]])
             Tm, Zm = schur(Mh.astype(complex), output="complex", check_finite=False)
-            if not forced:
-                parts.append((idx, _Spectral(Tm, Zm, dm, np.eye(2), xm0)))
+            if not forced[r]:
+                sp = _Spectral(Tm, Zm, dm, np.eye(2), xm0)
+                parts.append((idx, sp.lam, sp.R, sp.clusters))
                 continue
             K = np.zeros((2, nG))
             K[1] = g * u                                 # Γ_r γ̈ (Eq. 15) or φ_r F
@@ -295,25 +358,29 @@ class SegmentResponse:
             Zr[2:, 2:] = Zg
             Cr = np.zeros((2, 2 + nG))
             Cr[0, 0] = Cr[1, 1] = 1.0
-            parts.append((idx, _Spectral(U, Zr, np.concatenate([dm, dg]), Cr, np.concatenate([xm0, xg0]))))
+            sp = _Spectral(U, Zr, np.concatenate([dm, dg]), Cr, np.concatenate([xm0, xg0]))
+            parts.append((idx, sp.lam, sp.R, sp.clusters))
         # one column per distinct pole (driver poles are bitwise shared between the subsystems)
         col = {}
         lam: List[complex] = []
-        for _, p in parts:
-            for v in p.lam:
+        for _, pl, _, _ in parts:
+            for v in pl.tolist():
                 if v not in col:
                     col[v] = len(lam)
                     lam.append(v)
         R = np.zeros((rows, len(lam)), dtype=complex)
         self._clusters = []
-        for idx, p in parts:
-            cols = np.array([col[v] for v in p.lam], dtype=int)
+        for idx, pl, Rp, cls in parts:
+            cols = np.array([col[v] for v in pl.tolist()], dtype=int)
             if cols.size:
-                np.add.at(R, (idx[:, None], cols[None, :]), p.R)
-            for cl in p.clusters:
+                np.add.at(R, (idx[:, None], cols[None, :]), Rp)
+            for cl in cls:
                 self._clusters.append((idx, cl))
-        self.poles = np.array(lam, dtype=complex)
-        self.residues = R
+        self.poles, self.residues = _fold_conjugates(np.array(lam, dtype=complex), R)
+        # real form for many instants: Re(R e^{λτ}) = e^{aτ}(Re R cos bτ − Im R sin bτ)
+        self._a = self.poles.real.copy()
+        self._b = self.poles.imag.copy()
+        self._RR = np.ascontiguousarray(np.hstack([self.residues.real, -self.residues.imag]))
 
     # -- evaluation --------------------------------------------------------------------------
     def evaluate(self, tau) -> np.ndarray:
@@ -323,7 +390,9 @@ class SegmentResponse:
             raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
-        y = (self.residues @ np.exp(np.multiply.outer(self.poles, t))).real
+        ph = np.multiply.outer(self._b, t)
+        ea = np.exp(np.multiply.outer(self._a, t))
+        y = self._RR @ np.concatenate([ea * np.cos(ph), ea * np.sin(ph)])
         y += self._const[:, None]
         for idx, cl in self._clusters:
             _add_clusters(y, idx, [cl], t)

@@ -69,9 +69,13 @@ def test_state_continuity_at_command_change():
     old, new = tl.segments
     y_old = old.response.evaluate([(T_GLIDE - old.t0_ns) * 1e-9])[:, 0]
     s = tl.state(T_GLIDE)
-    assert s.gamma == y_old[0] and s.gamma_dot == y_old[1]
-    assert np.array_equal(s.eta, y_old[3:13]) and np.array_equal(s.eta_dot, y_old[13:])
-    assert (new.gamma0, new.gamma_dot0) == (y_old[0], y_old[1])
+    new_state = np.concatenate([[s.gamma, s.gamma_dot], s.eta, s.eta_dot])
+    old_state = np.concatenate([y_old[:2], y_old[3:]])
+    # the new segment starts from the old one's end state, to rounding (the many-instant and the
+    # one-instant evaluation differ in the last bit)
+    assert np.all(np.abs(new_state - old_state) <= 2.3e-16 * np.abs(old_state)), new_state - old_state
+    assert (new.gamma0, new.gamma_dot0) == (s.gamma, s.gamma_dot)
+    assert np.array_equal(new.eta0, s.eta) and np.array_equal(new.eta_dot0, s.eta_dot)
     # 1 ns before and after: position-like rows differ by about rate × 1 ns only
     a, b = tl.state(T_GLIDE - 1), tl.state(T_GLIDE + 1)
     assert abs(b.gamma - a.gamma - 2e-9 * s.gamma_dot) < 1e-15

@@ -1,0 +1,97 @@
+"""Speed of the exact closed form (efw_ros.timeline / response / kinematics).
+
+1. The paper's scenario (Table 1–3, 10 modes) at 10,000 instants over 0–10 s: closed form
+   (building the two segments + evaluating) against scipy's DOP853 at rtol 1e-12 of the same ODE,
+   in one run, with the accuracy both reach against each other.
+2. One instant for 10 modes x 416 nodes including the kinematics (Timeline.state, Eq. 61 z_E,
+   Eq. 62 positions in the REP 103 frame): the per-message path of wing_node.
+
+Run: .venv/bin/python bench/bench_response.py
+"""
+import math
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from efw_ros.kinematics import deformed_positions, elastic_displacement  # noqa: E402
+from efw_ros.servo import FlapCommand, Servo  # noqa: E402
+from efw_ros.timeline import Timeline  # noqa: E402
+
+F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
+GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
+OMEGA = 2 * math.pi * F_HZ
+ZC, WC, ZR = 0.5, 6.0, 0.07
+SINE = FlapCommand.sine(math.radians(30), 1.0)
+HOLD = FlapCommand.hold(math.radians(5))
+N = OMEGA.size
+
+
+def closed_form(t_ns):
+    tl = Timeline(Servo(ZC, WC), OMEGA, ZR, GIM, initial_command=SINE)
+    tl.command(4_200_000_000, HOLD)
+    return tl.evaluate(t_ns)[0]
+
+
+def integrated(t):
+    def rhs(tt, x, gin):
+        gdd = WC * WC * (gin(tt) - x[0]) - 2 * ZC * WC * x[1]
+        return np.concatenate([[x[1], gdd], x[2 + N:], -OMEGA ** 2 * x[2:2 + N] - 2 * ZR * OMEGA * x[2 + N:] + GIM * gdd])
+    a, b = t[t < 4.2], t[t >= 4.2]
+    s1 = solve_ivp(rhs, (0.0, 4.2), np.zeros(2 + 2 * N), method="DOP853", rtol=1e-12, atol=1e-15,
+                   t_eval=np.append(a, 4.2), args=(lambda tt: SINE.angle(tt),))
+    s2 = solve_ivp(rhs, (4.2, t[-1]), s1.y[:, -1], method="DOP853", rtol=1e-12, atol=1e-15, t_eval=b,
+                   args=(lambda tt: HOLD.offset,))
+    return np.hstack([s1.y[:, :-1], s2.y]), s1.nfev + s2.nfev
+
+
+def main():
+    t_ns = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
+    t = t_ns * 1e-9
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        y = closed_form(t_ns)
+        runs.append(time.perf_counter() - t0)
+    t_cf = min(runs)
+    t0 = time.perf_counter()
+    yi, nfev = integrated(t)
+    t_iv = time.perf_counter() - t0
+    mine = np.vstack([y[:2], y[3:]])
+    scale = np.abs(yi).max(axis=1)
+    ok = scale > 0
+    err = (np.abs(mine - yi).max(axis=1)[ok] / scale[ok]).max()
+    print("1. paper scenario, 10 modes x 10,000 instants (0-10 s, glide at 4.2 s)")
+    print(f"   closed form (2 segments built + evaluated): {t_cf * 1e3:8.2f} ms (best of 5)")
+    print(f"   solve_ivp DOP853 rtol 1e-12:               {t_iv * 1e3:8.1f} ms ({nfev} rhs calls)")
+    print(f"   speed-up: {t_iv / t_cf:.0f}x   (max |difference|/max|value| over γ, γ̇, η, η̇: {err:.1e})")
+
+    # 2. one instant, 10 modes x 416 nodes (26 x 16 grid like the 25 x 15-element wing)
+    rng = np.random.default_rng(0)
+    xs, ys = np.meshgrid(np.linspace(0, 0.3, 16), np.linspace(0, 0.5, 26))
+    nodes = np.column_stack([xs.ravel(), ys.ravel()])
+    shapes = rng.normal(size=(N, nodes.shape[0]))
+    tl = Timeline(Servo(ZC, WC), OMEGA, ZR, GIM, initial_command=SINE)
+    tl.command(4_200_000_000, HOLD)
+    t_query = 5_123_456_789
+
+    def one_instant():
+        s = tl.state(t_query)
+        w = elastic_displacement(shapes, s.eta)
+        return deformed_positions(nodes, w, s.gamma)
+
+    assert one_instant().shape == (416, 3)
+    n = 20000
+    best = min(timeit.repeat(one_instant, number=n, repeat=5)) / n
+    st = min(timeit.repeat(lambda: tl.state(t_query), number=n, repeat=5)) / n
+    print("2. one instant, 10 modes x 416 nodes, state + z_E (Eq. 61) + positions (Eq. 62, REP 103)")
+    print(f"   {best * 1e6:.1f} µs per instant (of which Timeline.state {st * 1e6:.1f} µs)")
+
+
+if __name__ == "__main__":
+    main()

@@ -38,38 +38,58 @@ def closed_form(t_ns):
     return tl.evaluate(t_ns)[0]
 
 
-def integrated(t):
+def integrated(t, scaled=False):
+    """DOP853 rtol 1e-12 of the same ODE, chained at 4.2 s. ``scaled``: each state component
+    divided by its magnitude (from a coarse rtol 1e-7 pass, not timed) so that the error control
+    resolves the small high modes too: the form the tests use, reaching ~1e-11."""
     def rhs(tt, x, gin):
         gdd = WC * WC * (gin(tt) - x[0]) - 2 * ZC * WC * x[1]
         return np.concatenate([[x[1], gdd], x[2 + N:], -OMEGA ** 2 * x[2:2 + N] - 2 * ZR * OMEGA * x[2 + N:] + GIM * gdd])
+    scale = np.ones(2 + 2 * N)
+    if scaled:
+        c1 = solve_ivp(rhs, (0.0, 4.2), np.zeros(2 + 2 * N), method="DOP853", rtol=1e-7, atol=1e-14,
+                       args=(lambda tt: SINE.angle(tt),))
+        c2 = solve_ivp(rhs, (4.2, t[-1]), c1.y[:, -1], method="DOP853", rtol=1e-7, atol=1e-14,
+                       args=(lambda tt: HOLD.offset,))
+        scale = np.maximum(np.abs(np.hstack([c1.y, c2.y])).max(axis=1), 1e-300)
+    f = lambda tt, z, gin: rhs(tt, z * scale, gin) / scale  # noqa: E731
     a, b = t[t < 4.2], t[t >= 4.2]
-    s1 = solve_ivp(rhs, (0.0, 4.2), np.zeros(2 + 2 * N), method="DOP853", rtol=1e-12, atol=1e-15,
-                   t_eval=np.append(a, 4.2), args=(lambda tt: SINE.angle(tt),))
-    s2 = solve_ivp(rhs, (4.2, t[-1]), s1.y[:, -1], method="DOP853", rtol=1e-12, atol=1e-15, t_eval=b,
-                   args=(lambda tt: HOLD.offset,))
-    return np.hstack([s1.y[:, :-1], s2.y]), s1.nfev + s2.nfev
+    kw = dict(method="DOP853", rtol=1e-12, atol=1e-15 if not scaled else 1e-14)
+    t0 = time.perf_counter()
+    s1 = solve_ivp(f, (0.0, 4.2), np.zeros(2 + 2 * N), t_eval=np.append(a, 4.2), args=(lambda tt: SINE.angle(tt),), **kw)
+    s2 = solve_ivp(f, (4.2, t[-1]), s1.y[:, -1], t_eval=b, args=(lambda tt: HOLD.offset,), **kw)
+    elapsed = time.perf_counter() - t0
+    return np.hstack([s1.y[:, :-1], s2.y]) * scale[:, None], s1.nfev + s2.nfev, elapsed
+
+
+def rel_diff(y, yi):
+    mine = np.vstack([y[:2], y[3:]])
+    scale = np.abs(yi).max(axis=1)
+    ok = scale > 0
+    return (np.abs(mine - yi).max(axis=1)[ok] / scale[ok]).max()
 
 
 def main():
     t_ns = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
     t = t_ns * 1e-9
-    runs = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        y = closed_form(t_ns)
-        runs.append(time.perf_counter() - t0)
-    t_cf = min(runs)
-    t0 = time.perf_counter()
-    yi, nfev = integrated(t)
-    t_iv = time.perf_counter() - t0
-    mine = np.vstack([y[:2], y[3:]])
-    scale = np.abs(yi).max(axis=1)
-    ok = scale > 0
-    err = (np.abs(mine - yi).max(axis=1)[ok] / scale[ok]).max()
-    print("1. paper scenario, 10 modes x 10,000 instants (0-10 s, glide at 4.2 s)")
-    print(f"   closed form (2 segments built + evaluated): {t_cf * 1e3:8.2f} ms (best of 5)")
-    print(f"   solve_ivp DOP853 rtol 1e-12:               {t_iv * 1e3:8.1f} ms ({nfev} rhs calls)")
-    print(f"   speed-up: {t_iv / t_cf:.0f}x   (max |difference|/max|value| over γ, γ̇, η, η̇: {err:.1e})")
+    rows = []
+    for _ in range(3):      # interleaved rounds: the machine may be shared
+        t_cf = min(timeit.repeat(lambda: closed_form(t_ns), number=1, repeat=7))
+        yi, nfev, t_iv = integrated(t)
+        ys, nfev_s, t_ivs = integrated(t, scaled=True)
+        rows.append((t_cf, t_iv, t_ivs))
+    y = closed_form(t_ns)
+    t_cf, t_iv, t_ivs = (float(np.median(c)) for c in zip(*rows))
+    r1 = np.median([b / a for a, b, _ in rows])
+    r2 = np.median([c / a for a, _, c in rows])
+    print("1. paper scenario, 10 modes x 10,000 instants (0-10 s, glide at 4.2 s); medians of 3 rounds")
+    print(f"   closed form (2 segments built + evaluated):    {t_cf * 1e3:8.2f} ms")
+    print(f"   solve_ivp DOP853 rtol 1e-12:                  {t_iv * 1e3:8.1f} ms ({nfev} rhs calls), "
+          f"closed form / it: {rel_diff(y, yi):.1e}")
+    print(f"   solve_ivp DOP853 rtol 1e-12, scaled state:    {t_ivs * 1e3:8.1f} ms ({nfev_s} rhs calls), "
+          f"closed form / it: {rel_diff(y, ys):.1e}")
+    print(f"   speed-up: {r1:.0f}x (plain), {r2:.0f}x (scaled: equal accuracy)")
+    print("      (accuracy: max over γ, γ̇, η_r, η̇_r of max|difference| / max|value|)")
 
     # 2. one instant, 10 modes x 416 nodes (26 x 16 grid like the 25 x 15-element wing)
     rng = np.random.default_rng(0)

@@ -390,9 +390,15 @@ class SegmentResponse:
             raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
+        m = self._a.shape[0]
+        E = np.empty((2 * m, t.shape[0]))
         ph = np.multiply.outer(self._b, t)
         ea = np.exp(np.multiply.outer(self._a, t))
-        y = self._RR @ np.concatenate([ea * np.cos(ph), ea * np.sin(ph)])
+        np.cos(ph, out=E[:m])
+        np.sin(ph, out=E[m:])
+        E[:m] *= ea
+        E[m:] *= ea
+        y = self._RR @ E
         y += self._const[:, None]
         for idx, cl in self._clusters:
             _add_clusters(y, idx, [cl], t)

@@ -1,5 +1,5 @@
 """What every efw_ros node shares: declared parameters with descriptors, the QoS profiles of the
-segment and output topics, and ``run_node`` (start, spin, clean exit on SIGINT/SIGTERM, exit
+segment and output topics, the publication grid (``SampleGrid``), and ``run_node`` (start, spin, clean exit on SIGINT/SIGTERM, exit
 status 2 with one clear logged line on bad parameters)."""
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from .errors import InputError
 
 __all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "continued_command", "run_node",
-           "SetParametersResult"]
+           "SampleGrid", "sample_grid", "SetParametersResult"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -63,10 +63,11 @@ def segment_subscription_qos(depth: int = 50) -> QoSProfile:
 
 
 def output_qos(kind: str = "reliable") -> QoSProfile:
-    """Periodic outputs: 'reliable' (reliable, volatile, keep last 10) or 'sensor_data'
-    (best effort, keep last 5: rclpy's qos_profile_sensor_data)."""
+    """Periodic outputs: 'reliable' (reliable, volatile, keep last 100: a subscriber that lags
+    for up to 100 samples loses none) or 'sensor_data' (best effort, keep last 5: rclpy's
+    qos_profile_sensor_data)."""
     if kind == "reliable":
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
     if kind == "sensor_data":
         return qos_profile_sensor_data
@@ -83,6 +84,42 @@ def continued_command(command, elapsed_ns: int):
     phase = math.fmod(command.phase + 2.0 * math.pi * cycles, 2.0 * math.pi)
     return FlapCommand(offset=command.offset, amplitude=command.amplitude,
                        frequency_hz=command.frequency_hz, phase=phase)
+
+
+class SampleGrid:
+    """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].
+
+    ``due(now)`` returns the grid times in (last published, now], at most ``max_burst`` (the
+    newest): a timer callback that comes late (a busy CPU) publishes the samples it missed, each
+    the exact closed form at its own stamp, so the stamps keep the nominal rate."""
+
+    def __init__(self, rate_hz: float, anchor_ns: int, max_burst: int):
+        self.period_ns = max(1, int(round(1e9 / rate_hz)))
+        self.max_burst = max(1, int(max_burst))
+        self.restart(anchor_ns)
+
+    def restart(self, anchor_ns: int) -> None:
+        """Start the grid afresh at ``anchor_ns`` (after the clock jumped back)."""
+        self.anchor_ns = int(anchor_ns)
+        self.last_ns = None
+
+    def due(self, now_ns: int) -> list:
+        if now_ns < self.anchor_ns:
+            return []
+        p = self.period_ns
+        newest = self.anchor_ns + (now_ns - self.anchor_ns) // p * p
+        first = newest if self.last_ns is None else max(self.last_ns + p, newest - (self.max_burst - 1) * p)
+        if first > newest:
+            return []
+        self.last_ns = newest
+        return list(range(first, newest + 1, p))
+
+
+def sample_grid(node, rate_hz: float, catch_up_s: float = 0.1) -> SampleGrid:
+    """A SampleGrid at ``rate_hz`` anchored just before now (the node's timer starts now), catching
+    up at most ``catch_up_s`` of missed samples."""
+    now = int(node.get_clock().now().nanoseconds)
+    return SampleGrid(rate_hz, max(0, now - 50_000), max(1, int(math.ceil(catch_up_s * rate_hz))))
 
 
 def _one_line(exc: BaseException) -> str:

@@ -20,13 +20,14 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from .errors import InputError
 from .node_params import (SetParametersResult, continued_command, declare, output_qos, run_node,
-                          segment_qos)
+                          sample_grid, segment_qos)
 from .ros_messages import encode_segment, joint_state
 from .servo import FlapCommand, Servo
 from .timeline import Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
+HISTORY = 256  # segments kept: late samples (SampleGrid catch-up) may fall before the newest ones
 
 
 class ServoNode(Node):
@@ -65,11 +66,12 @@ class ServoNode(Node):
 
         self._segment_pub = self.create_publisher(Float64MultiArray, "servo/segment", segment_qos())
         self._joint_pub = self.create_publisher(JointState, "joint_states", output_qos("reliable"))
-        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, 10)
-        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, 10)
+        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, 100)
+        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, 100)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
+        self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.get_logger().info(
             f"servo ζ_c={servo.zeta_c} ω_c={servo.omega_c} rad/s holding {p['initial_angle']} rad; "
@@ -79,7 +81,7 @@ class ServoNode(Node):
     @staticmethod
     def _new_timeline(servo, t0_ns, gamma0, gamma_dot0, command):
         return Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
-                        initial_command=command, max_segments=4)
+                        initial_command=command, max_segments=HISTORY)
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
@@ -97,6 +99,7 @@ class ServoNode(Node):
             self._timeline = self._new_timeline(self._timeline.segment_at(self._last_ns).servo, t,
                                                 float(st.gamma), float(st.gamma_dot), self._command)
             self._publish_segment(self._timeline.segment_at(t))
+            self._grid.restart(t)
         self._last_ns = t
         return t
 
@@ -114,9 +117,12 @@ class ServoNode(Node):
         self._segment_pub.publish(encode_segment(seg))
 
     def _tick(self):
-        t = self._time()
-        st = self._timeline.state(t)
-        self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
+        for t in self._grid.due(self._time()):
+            try:
+                st = self._timeline.state(t)
+            except InputError:  # older than the kept history (a very late tick): skip that sample
+                continue
+            self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
 
     # -- commands ------------------------------------------------------------------------------
     def _reject(self, topic: str, reason: str):

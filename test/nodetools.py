@@ -184,6 +184,11 @@ class Inbox:
     def messages(self) -> list:
         return [m for _, m in self.items]
 
+    def decoded(self, msg_type) -> list:
+        """The messages of a raw subscription, deserialised."""
+        from rclpy.serialization import deserialize_message
+        return [deserialize_message(m, msg_type) for m in self.messages]
+
     def __len__(self):
         with self._lock:
             return len(self._items)
@@ -216,6 +221,8 @@ class RosHarness:
             pass
 
     def subscribe(self, topic: str, msg_type, qos=10, raw: bool = False) -> Inbox:
+        """Collect ``topic`` into an Inbox; ``raw`` keeps the CDR bytes (cheap under load; decode
+        later with ``Inbox.decoded(msg_type)``)."""
         box = Inbox()
         self.node.create_subscription(msg_type, topic, box._add, qos, raw=raw)
         return box

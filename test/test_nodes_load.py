@@ -1,0 +1,98 @@
+"""Both nodes under load (one test, ~25 s): commands at 1 kHz for 10 s while they publish. The
+publication rates (from the message stamps) stay within 5 % of the nominal ones, the memory
+(RSS from /proc) stays flat, both nodes stay alive, and the last segment is still followed
+exactly."""
+import time
+
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64, Float64MultiArray
+
+from efw_ros.ros_messages import decode_segment, stamp_ns
+from nodetools import RosHarness, reference_timeline, start_node
+
+SEGMENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LOAD_S = 10.0
+COMMAND_HZ = 1000.0
+
+
+def rate_from_stamps(msgs, t_from, t_to):
+    """(rate [Hz] from the stamps in [t_from, t_to], the stamp gaps [ms] with their counts)."""
+    t = np.array(sorted(stamp_ns(m.header.stamp) for m in msgs), dtype=np.int64)
+    t = t[(t >= t_from) & (t <= t_to)]
+    gaps = dict(zip(*np.unique(np.round(np.diff(t) * 1e-6, 1), return_counts=True)))
+    return (t.size - 1) / ((t[-1] - t[0]) * 1e-9), gaps
+
+
+def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
+    servo = start_node("efw_ros.servo_node", {"publish_rate_hz": 200.0})
+    wing = start_node("efw_ros.wing_node", {"publish_rate_hz": 100.0, "cache_dir": str(tmp_path)})
+    ros = RosHarness("load_test")
+    try:
+        # raw (undecoded) subscriptions keep this process light; decoded after the run
+        joints = ros.subscribe("joint_states", JointState, 1000, raw=True)
+        points = ros.subscribe("wing/points", PointCloud2, 1000, raw=True)
+        segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS, raw=True)
+        angle = ros.publisher("flap_angle_cmd", Float64, QoSProfile(depth=1000))
+        sine = ros.publisher("flap_sine_cmd", Float64MultiArray, QoSProfile(depth=1000))
+        assert ros.wait_for(lambda: len(points) >= 5 and angle.get_subscription_count() >= 1
+                            and sine.get_subscription_count() >= 1, 40), wing.output()
+        rss0 = (servo.rss_bytes(), wing.rss_bytes())
+        rng = np.random.default_rng(7)
+        sent = 0
+        t_start = time.monotonic()
+        deadline = t_start
+        rss_mid = None
+        while True:
+            now = time.monotonic()
+            if now - t_start >= LOAD_S:
+                break
+            if rss_mid is None and now - t_start >= 2.0:
+                rss_mid = (servo.rss_bytes(), wing.rss_bytes())
+                mid_ns = ros.node.get_clock().now().nanoseconds
+            if sent % 2:
+                angle.publish(Float64(data=float(rng.uniform(-0.5, 0.5))))
+            else:
+                sine.publish(Float64MultiArray(data=[float(rng.uniform(0, 0.4)), float(rng.uniform(0, 10)),
+                                                     float(rng.uniform(-0.3, 0.3))]))
+            sent += 1
+            deadline += 1.0 / COMMAND_HZ
+            pause = deadline - time.monotonic()
+            if pause > 0:
+                time.sleep(pause)
+        end_ns = ros.node.get_clock().now().nanoseconds
+        rss_end = (servo.rss_bytes(), wing.rss_bytes())
+        cpu = (servo.cpu_seconds(), wing.cpu_seconds())
+        time.sleep(0.5)
+        assert servo.alive() and wing.alive()
+        r_servo, gaps_servo = rate_from_stamps(joints.decoded(JointState), mid_ns, end_ns)
+        r_wing, gaps_wing = rate_from_stamps(points.decoded(PointCloud2), mid_ns, end_ns)
+        print(f"\nstamp gaps [ms]: joint_states {gaps_servo}; wing/points {gaps_wing}")
+        n_segs = len(segs)
+        print(f"\nsent {sent} commands in {LOAD_S} s; segments seen {n_segs}; joint_states {r_servo:.1f} Hz, "
+              f"wing/points {r_wing:.1f} Hz; RSS servo {rss0[0] >> 20}/{rss_mid[0] >> 20}/{rss_end[0] >> 20} MiB, "
+              f"wing {rss0[1] >> 20}/{rss_mid[1] >> 20}/{rss_end[1] >> 20} MiB; CPU s servo {cpu[0]:.1f}, wing {cpu[1]:.1f}")
+        assert sent >= 0.9 * LOAD_S * COMMAND_HZ
+        assert abs(r_servo - 200.0) <= 0.05 * 200.0, r_servo
+        assert abs(r_wing - 100.0) <= 0.05 * 100.0, r_wing
+        for before, after in zip(rss_mid, rss_end):
+            assert after - before < 8 << 20, (before, after)  # flat: < 8 MiB over 8 s and 8000 segments
+        # once the commands stop, the wing follows the servo's last segment exactly again
+        last = decode_segment(segs.decoded(Float64MultiArray)[-1])
+        time.sleep(0.3)
+        tl = reference_timeline([last])
+        late = [m for m in joints.decoded(JointState) if stamp_ns(m.header.stamp) > last.t0_ns]
+        assert len(late) >= 20
+        t = np.array([stamp_ns(m.header.stamp) for m in late], dtype=np.int64)
+        np.testing.assert_allclose([m.position[0] for m in late], tl.state(t).gamma, rtol=0, atol=1e-9)
+        import re
+        skipped = [int(x) for x in re.findall(r"segments skipped \((\d+) so far\)", wing.output())]
+        print(f"wing_node skipped {max(skipped, default=0)}+ of {n_segs} segments (overload warnings: {len(skipped)})")
+        out = servo.output() + wing.output()
+        assert "Traceback" not in out and "rejected" not in out
+    finally:
+        ros.close()
+        servo.close()
+        wing.close()

@@ -1,0 +1,295 @@
+"""wing_node as a separate process next to servo_node: the cloud layout, every cloud and modal
+state against the core (Timeline chained from the published segments, kinematics) and against
+the REP 103 rotation written out here, late start, sim time, QoS, parameters, signals."""
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64, Float64MultiArray
+
+from efw_ros.kinematics import deformed_positions, elastic_displacement
+from efw_ros.modal_model import load_modal_model
+from efw_ros.ros_messages import cloud_array, decode_segment, stamp_ns
+from efw_ros.servo import FlapCommand
+from efw_ros.wing_node import model_from_parameters
+from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
+
+SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+F32 = 2.0 ** -23  # float32 spacing relative to the value
+STALE_NS = 100_000_000  # a cloud may reflect the previous segment for at most this long after a t0
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("modes_cache"))
+
+
+@pytest.fixture(scope="module")
+def model(cache_dir):
+    """The default wing's model as the node builds it (FEM solve of config/rrs_wing.yaml, cached)."""
+    return model_from_parameters(cache_dir=cache_dir)
+
+
+class Rig:
+    def __init__(self, wing_params, servo_params=None, start_wing=True, harness_params=()):
+        self.ros = RosHarness("wing_test", parameter_overrides=harness_params)
+        self.servo = start_node("efw_ros.servo_node", servo_params or {})
+        self.wing = None
+        self.wing_params = wing_params
+        self.segs = self.ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
+        self.joints = self.ros.subscribe("joint_states", JointState, 1000)
+        self.angle = self.ros.publisher("flap_angle_cmd", Float64, QoSProfile(depth=100))
+        self.sine = self.ros.publisher("flap_sine_cmd", Float64MultiArray, QoSProfile(depth=100))
+        qos = qos_profile_sensor_data if wing_params.get("points_qos") == "sensor_data" else 100
+        self.points = self.ros.subscribe("wing/points", PointCloud2, qos)
+        self.modal = self.ros.subscribe("wing/modal_state", JointState, 1000)
+        assert self.ros.wait_for(lambda: len(self.segs) >= 1 and self.angle.get_subscription_count() >= 1, 30), \
+            self.servo.output()
+        if start_wing:
+            self.start_wing()
+
+    def start_wing(self, wait=True):
+        self.wing = start_node("efw_ros.wing_node", self.wing_params)
+        if wait:
+            assert self.ros.wait_for(lambda: len(self.points) >= 2 and len(self.modal) >= 2, 40), self.wing.output()
+
+    def segments(self):
+        return [decode_segment(m) for m in self.segs.messages]
+
+    def wait_segments(self, n, timeout=10):
+        assert self.ros.wait_for(lambda: len(self.segs) >= n, timeout), self.servo.output()
+
+    def clouds(self):
+        return [(stamp_ns(m.header.stamp), cloud_array(m), m) for m in self.points.messages]
+
+    def close(self):
+        self.ros.close()
+        for p in (self.servo, self.wing):
+            if p is not None:
+                p.close()
+
+
+def rep103(nodes, w, gamma):
+    """Eq. 62 in the ICS, rotated 180° about x into REP 103, with the FE node coordinates
+    (x aft, y out, w up): (−x, −(y cos γ + w sin γ), −y sin γ + w cos γ)."""
+    x, y = nodes[:, 0], nodes[:, 1]
+    return np.column_stack([-x, -(y * np.cos(gamma) + w * np.sin(gamma)), -y * np.sin(gamma) + w * np.cos(gamma)])
+
+
+def gamma_from_cloud(nodes, c):
+    """γ of a cloud by least squares from −y_c = y cos γ + w sin γ, z_c = w cos γ − y sin γ."""
+    y, w = nodes[:, 1], c[:, 3]
+    a = np.vstack([np.column_stack([y, w]), np.column_stack([w, -y])])
+    b = np.concatenate([-c[:, 1], c[:, 2]])
+    (cg, sg), *_ = np.linalg.lstsq(a, b, rcond=None)
+    return math.atan2(sg, cg)
+
+
+def expected_cloud(model, tl, t):
+    st = tl.state(int(t))
+    w = elastic_displacement(model.shapes, st.eta)
+    xyz = deformed_positions(model.nodes, w, st.gamma, frame="rep103")
+    return np.column_stack([xyz, w]), st
+
+
+def assert_f32_close(got, ref):
+    tol = F32 * np.abs(ref) + 1e-12
+    bad = np.abs(got - ref) > tol
+    assert not bad.any(), f"{bad.sum()} values differ beyond float32 rounding; max {np.abs(got - ref).max()}"
+
+
+def check_clouds(model, rig, segs):
+    """Every cloud equals the core's at its stamp, or (within STALE_NS after a segment start: the
+    cloud was computed before the segment arrived) the core's without that newest segment.
+    Returns (number of clouds, stamps of the stale ones)."""
+    tl = reference_timeline(segs, model)
+    prev = [reference_timeline(segs[:k], model) if k else None for k in range(len(segs))]
+    starts = np.array([s.t0_ns for s in segs])
+    clouds = rig.clouds()
+    stale = []
+    for t, c, _ in clouds:
+        ref, st = expected_cloud(model, tl, t)
+        if not np.all(np.abs(c - ref) <= F32 * np.abs(ref) + 1e-12):
+            k = int(np.searchsorted(starts, t, side="right")) - 1
+            assert k >= 1 and t - starts[k] < STALE_NS, f"cloud at {t} matches no segment history"
+            ref, st = expected_cloud(model, prev[k], t)
+            stale.append(t)
+        assert_f32_close(c, ref)
+        np.testing.assert_allclose(c[:, :3], rep103(model.nodes, ref[:, 3], st.gamma), rtol=0, atol=1e-6)
+    print(f"{len(clouds)} clouds, {len(stale)} reflect the previous segment")
+    return len(clouds), stale
+
+
+def test_cloud_layout_and_values_follow_the_core(model, cache_dir):
+    rig = Rig({"cache_dir": cache_dir})
+    try:
+        rig.sine.publish(Float64MultiArray(data=[0.3, 2.0]))
+        rig.wait_segments(2)
+        time.sleep(0.6)
+        rig.angle.publish(Float64(data=0.1))
+        rig.wait_segments(3)
+        time.sleep(0.6)
+        segs = rig.segments()
+        assert [s.command for s in segs] == [FlapCommand.hold(0.0), FlapCommand.sine(0.3, 2.0), FlapCommand.hold(0.1)]
+        _, _, m = rig.clouds()[-1]
+        assert [(f.name, f.offset, f.datatype, f.count) for f in m.fields] == [
+            ("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("w", 12, 7, 1)]
+        assert (m.height, m.width, m.point_step, m.row_step) == (1, 416, 16, 16 * 416)
+        assert m.is_dense and not m.is_bigendian and m.header.frame_id == "wing_hinge"
+        assert model.n_nodes == 416
+        n, stale = check_clouds(model, rig, segs)
+        assert n > 80 and len(stale) <= 4, (n, stale)
+        # the modal state at each stamp, and the clouds carry a real deformation
+        tl = reference_timeline(segs, model)
+        modal = rig.modal.messages
+        assert list(modal[0].name) == [f"mode_{r}" for r in range(1, 11)]
+        fresh = [m for m in modal if all(not (0 <= stamp_ns(m.header.stamp) - s.t0_ns < STALE_NS) for s in segs[1:])]
+        t = np.array([stamp_ns(m.header.stamp) for m in fresh], dtype=np.int64)
+        st = tl.state(t)
+        eta = np.array([list(m.position) for m in fresh]).T
+        eta_dot = np.array([list(m.velocity) for m in fresh]).T
+        np.testing.assert_allclose(eta, st.eta, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(eta_dot, st.eta_dot, rtol=1e-9, atol=1e-13)
+        assert np.abs(np.array([c[:, 3] for _, c, _ in rig.clouds()])).max() > 1e-4  # w of ~ a tenth of a mm
+        assert "Traceback" not in rig.wing.output()
+    finally:
+        rig.close()
+
+
+def test_late_wing_picks_up_the_current_segment(model, cache_dir):
+    rig = Rig({"cache_dir": cache_dir}, start_wing=False)
+    try:
+        rig.sine.publish(Float64MultiArray(data=[0.2, 1.5, 0.05]))
+        rig.wait_segments(2)
+        time.sleep(1.0)
+        rig.start_wing()
+        time.sleep(0.5)
+        segs = rig.segments()
+        assert len(segs) == 2
+        sine = segs[1]
+        # the wing started from the sine segment with the modes at rest there
+        n, stale = check_clouds(model, rig, [sine])
+        assert n > 20 and not stale
+        assert "does not start at rest" in rig.wing.output()
+        # and its γ equals the servo's (servo joint_states interpolated by the closed form)
+        tl = reference_timeline(segs)
+        for t, c, _ in rig.clouds()[:5]:
+            assert abs(gamma_from_cloud(model.nodes, c) - tl.state(int(t)).gamma) < 2e-6
+    finally:
+        rig.close()
+
+
+def test_sim_time_stamps_follow_clock_and_gammas_agree(model, cache_dir):
+    rig = Rig({"cache_dir": cache_dir, "use_sim_time": True}, {"use_sim_time": True, "publish_rate_hz": 100.0},
+              start_wing=False)
+    try:
+        clock = ClockDriver(rig.ros)
+        rig.start_wing(wait=False)
+        t = 1_000_000_000_000  # 1000 s
+        published = set()
+
+        def step(n, dt=10_000_000):
+            nonlocal t
+            for _ in range(n):
+                t += dt
+                clock.set(t)
+                published.add(t)
+                time.sleep(0.015)
+
+        assert rig.ros.wait_for(lambda: (step(1) or True) and len(rig.points) >= 3, 40), rig.wing.output()
+        rig.sine.publish(Float64MultiArray(data=[0.4, 1.0]))
+        step(40)
+        rig.angle.publish(Float64(data=-0.2))
+        step(40)
+        time.sleep(0.2)
+        segs = rig.segments()
+        assert len(segs) == 3 and segs[1].t0_ns in published and segs[2].t0_ns in published
+        servo_t = {stamp_ns(m.header.stamp): m.position[0] for m in rig.joints.messages}
+        clouds = rig.clouds()
+        assert set(servo_t) <= published and {c[0] for c in clouds} <= published
+        n, stale = check_clouds(model, rig, segs)
+        # a cloud can reflect the previous segment only if that segment reached the wing after
+        # the next /clock step (the executors order it); with the clock held between steps, rare
+        assert len(stale) <= 2, stale
+        common = sorted(set(servo_t) & {c[0] for c in clouds} & {x for x in published if x > segs[1].t0_ns}
+                        - set(stale))
+        assert len(common) >= 60
+        by_t = {c[0]: c[1] for c in clouds}
+        g_servo = np.array([servo_t[x] for x in common])
+        g_wing = np.array([gamma_from_cloud(model.nodes, by_t[x]) for x in common])
+        np.testing.assert_allclose(g_wing, g_servo, rtol=0, atol=2e-6)
+        assert np.ptp(g_servo) > 0.3
+        # the clock jumps back: both nodes warn, keep publishing finite values on the new time
+        t = 500_000_000_000
+        k = len(rig.points)
+        step(20)
+        assert rig.ros.wait_for(lambda: len(rig.points) >= k + 5, 10)
+        late = rig.clouds()[k:]
+        assert all(s < 1_000_000_000_000 and np.all(np.isfinite(c)) for s, c, _ in late[2:])
+        assert "clock jumped back" in rig.servo.output() and "clock jumped back" in rig.wing.output()
+        assert rig.servo.alive() and rig.wing.alive()
+    finally:
+        rig.close()
+
+
+def test_modes_file_damping_and_sensor_data_qos(tmp_path, model):
+    path = tmp_path / "wing4.npz"
+    model.truncated(4).save(path)
+    params = {"modes_file": str(path), "n_modes": 3, "modal_damping": [0.02, 0.03, 0.04],
+              "points_qos": "sensor_data", "frame_id": "left_wing", "publish_rate_hz": 50.0}
+    rig = Rig(params)
+    reliable = rig.ros.subscribe("wing/points", PointCloud2, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        rig.sine.publish(Float64MultiArray(data=[0.3, 3.0]))
+        rig.wait_segments(2)
+        time.sleep(0.8)
+        ref_model = load_modal_model(path).truncated(3).with_damping([0.02, 0.03, 0.04])
+        segs = rig.segments()
+        n, stale = check_clouds(ref_model, rig, segs)
+        assert n > 20 and len(stale) <= 2
+        assert rig.clouds()[0][2].header.frame_id == "left_wing"
+        m = rig.modal.messages[-1]
+        assert list(m.name) == ["mode_1", "mode_2", "mode_3"]
+        assert len(reliable) == 0  # best-effort publisher, reliable subscriber: incompatible
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize("params, text", [
+    ({"modes_file": "/nonexistent/modes.npz"}, "modes.npz"),
+    ({"modes_file": str(ROOT / "config" / "paper_modes.yaml")}, "no mode shapes"),
+    ({"wing_config": "BAD_YAML"}, "malformed YAML"),
+    ({"wing_config": str(ROOT / "config" / "rrs_wing.yaml"), "modes_file": "x.npz"}, "either"),
+    ({"n_modes": 0}, "n_modes"),
+    ({"modal_damping": [0.07, 0.05]}, "modal_damping"),
+    ({"modal_damping": [1.5]}, "modal_damping"),
+    ({"points_qos": "fast"}, "points_qos"),
+    ({"publish_rate_hz": 0.0}, "publish_rate_hz"),
+])
+def test_bad_parameters_exit_nonzero_with_a_clear_message(tmp_path, cache_dir, params, text):
+    params = dict(params, cache_dir=cache_dir)
+    if params.get("wing_config") == "BAD_YAML":
+        bad = tmp_path / "bad_wing.yaml"
+        bad.write_text("plate: {chord: 0.3, span: [0.5\n")
+        params["wing_config"] = str(bad)
+    rc, out = run_to_exit("efw_ros.wing_node", params, timeout=60)
+    assert rc == 2, out
+    fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]
+    assert len(fatal) == 1 and text in fatal[0], out
+    assert "Traceback" not in out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_exits_zero_without_traceback(cache_dir, sig):
+    rig = Rig({"cache_dir": cache_dir})
+    try:
+        rc = rig.wing.stop(sig)
+        out = rig.wing.output()
+        assert rc == 0, out
+        assert "Traceback" not in out and "Exception" not in out
+    finally:
+        rig.close()

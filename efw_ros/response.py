@@ -35,7 +35,7 @@ from .servo import FlapCommand, Servo, require_command, require_servo
 
 ROW_GAMMA, ROW_GAMMA_DOT, ROW_GAMMA_DDOT = 0, 1, 2
 #: poles closer than CLUSTER_TOL·max(1, |λ_i|, |λ_j|) [rad/s] are treated as one cluster block
-CLUSTER_TOL = 1e-3
+CLUSTER_TOL = 3e-2
 
 
 def _float_vector(field: str, value, n: Optional[int], *, nonnegative=False, positive=False) -> np.ndarray:
@@ -155,7 +155,9 @@ class _Spectral:
         for i0, i1 in blocks:
             if i1 - i0 > 1 and np.any(w[i0:i1] != 0.0):
                 T = U[i0:i1, i0:i1]
-                lam_bar = np.trace(T) / (i1 - i0)
+                d = np.diag(T)
+                # shift by the least damped member: Re diag(N) ≤ 0, so e^{Nτ} cannot overflow
+                lam_bar = complex(d.real.max(), d.imag.mean())
                 self.clusters.append((lam_bar, T - lam_bar * np.eye(i1 - i0), L[:, i0:i1], w[i0:i1]))
 
 

@@ -126,7 +126,7 @@ def test_undamped_mode_at_resonance_point_force_exact():
     assert np.all(y[:3] == 0)
 
 
-@pytest.mark.parametrize("rel", [0.0, 1e-12, 1e-9, 1e-7, 1e-5, 9e-4, 1.1e-3, 1e-2])
+@pytest.mark.parametrize("rel", [0.0, 1e-12, 1e-9, 1e-7, 1e-5, 1e-3, 2.9e-2, 3.1e-2, 1e-1])
 def test_undamped_mode_near_resonance_servo_driven(rel):
     """ζ_r = 0 and 2πf = ω_r(1 + rel): secular growth at rel = 0; clusters near the threshold."""
     f = 2.56
@@ -134,7 +134,7 @@ def test_undamped_mode_near_resonance_servo_driven(rel):
     cmd = FlapCommand.sine(0.5, f)
     tau = np.linspace(0, 4.0, 2001)
     r = SegmentResponse(SERVO, cmd, 0.0, 0.0, [w], 0.0, [0.18])
-    assert bool(r._clusters) == (rel < 1e-3)   # both sides of the cluster threshold are exercised
+    assert bool(r._clusters) == (rel < 3e-2)   # both sides of the cluster threshold are exercised
     check(r.evaluate(tau), reference(SERVO, cmd, [w], 0.0, [0.18], tau))
 
 
@@ -215,13 +215,51 @@ def test_triple_pole_undamped_servo_mode_and_command(rel):
     check(y, reference(servo, cmd, [w * (1 - rel)], 0.0, [0.18], tau))
 
 
-def test_critically_damped_mode_and_servo():
-    """ζ_r = 1 and ζ_c = 1 with ω_r = ω_c: a fourfold real pole."""
+@pytest.mark.parametrize("zeta_r", [1.0, 1.0 - 1e-9, 1.0 + 1e-6, 1.0 + 1e-4, 1.0 + 1e-3, 1.01, 3.0])
+def test_critically_and_over_damped_mode_with_critical_servo(zeta_r):
+    """ζ_r ≈ 1 and ζ_c = 1 with ω_r = ω_c: a (nearly) fourfold real pole."""
     servo = Servo(1.0, 8.0)
     cmd = FlapCommand.sine(0.2, 0.5, offset=0.1)
     tau = np.linspace(0, 3.0, 1501)
-    y = SegmentResponse(servo, cmd, 0.05, 0.3, [8.0], 1.0, [0.18], [1e-3], [-1e-2]).evaluate(tau)
-    check(y, reference(servo, cmd, [8.0], 1.0, [0.18], tau, gamma0=0.05, gamma_dot0=0.3, eta0=[1e-3], eta_dot0=[-1e-2]))
+    kw = dict(gamma0=0.05, gamma_dot0=0.3, eta0=[1e-3], eta_dot0=[-1e-2])
+    y = SegmentResponse(servo, cmd, 0.05, 0.3, [8.0], zeta_r, [0.18], [1e-3], [-1e-2]).evaluate(tau)
+    check(y, reference(servo, cmd, [8.0], zeta_r, [0.18], tau, **kw))
+
+
+def test_free_critically_damped_mode_exact():
+    """Γ = 0, ζ = 1: η = (η0 + (η̇0 + ωη0)τ)e^{−ωτ}."""
+    w = 20.0
+    tau = np.linspace(0, 1.0, 501)
+    y = SegmentResponse(SERVO, FlapCommand.sine(0.5, 1.0), 0.0, 0.0, [w], 1.0, [0.0], [2e-3], [0.1]).evaluate(tau)
+    eta = (2e-3 + (0.1 + w * 2e-3) * tau) * np.exp(-w * tau)
+    check(y[3:4], eta[None], 1e-12)
+
+
+def test_constant_point_force_static_deflection():
+    """F = F0 held: η → φF0/ω², oscillating about it from the initial state."""
+    om, phi = np.array([16.0, 90.0]), np.array([0.7, -0.2])
+    cmd = FlapCommand.hold(0.3)
+    tau = np.linspace(0, 4.0, 2001)
+    r = SegmentResponse(None, cmd, omega=om, zeta=[0.05, 0.0], generalised_force_coeff=phi,
+                        eta0=[1e-4, 0.0], eta_dot0=[0.0, 1e-3])
+    y = r.evaluate(tau)
+    check(y, reference(None, cmd, om, [0.05, 0.0], None, tau, eta0=[1e-4, 0.0], eta_dot0=[0.0, 1e-3], force_coeff=phi))
+    assert r.evaluate([200.0])[3, 0] == pytest.approx(0.7 * 0.3 / 16.0 ** 2, rel=1e-12)
+
+
+def test_random_parameters_vs_integrator():
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        servo = Servo(rng.uniform(0.0, 2.0), rng.uniform(2.0, 30.0))
+        cmd = FlapCommand.sine(rng.uniform(0, 0.5), rng.uniform(0, 5), offset=rng.normal(0, 0.2), phase=rng.uniform(-3, 3))
+        om = rng.uniform(5, 300, 3)
+        zeta = rng.uniform(0, 0.9, 3)
+        gim = rng.normal(0, 0.1, 3)
+        kw = dict(gamma0=rng.normal(0, 0.2), gamma_dot0=rng.normal(0, 1), eta0=rng.normal(0, 1e-3, 3),
+                  eta_dot0=rng.normal(0, 1e-2, 3))
+        tau = np.linspace(0, 2.0, 801)
+        y = SegmentResponse(servo, cmd, kw["gamma0"], kw["gamma_dot0"], om, zeta, gim, kw["eta0"], kw["eta_dot0"]).evaluate(tau)
+        check(y, reference(servo, cmd, om, zeta, gim, tau, **kw))
 
 
 def test_zero_frequency_sine_is_a_constant_command():
@@ -248,12 +286,16 @@ def test_rest_and_hold_at_rest_angle_gives_exact_rest():
     assert np.all(y == 0.0)
 
 
-def test_long_segment_stays_finite_and_accurate():
-    """A hold lasting 1000 s: the response settles on the held angle with zero modal motion."""
-    om = 2 * math.pi * PAPER_F
-    r = SegmentResponse(SERVO, FlapCommand.hold(0.2), -0.1, 0.5, om, 0.07, PAPER_GIM, np.full(10, 1e-4), np.zeros(10))
-    y = r.evaluate(np.array([1000.0]))[:, 0]
-    assert abs(y[0] - 0.2) < 1e-14 and np.all(np.abs(y[1:]) < 1e-14)
+@pytest.mark.parametrize("servo, omega", [(SERVO, 2 * math.pi * PAPER_F), (Servo(1.0, 6.0), [6.0, 16.0]),
+                                           (Servo(0.07, 16.0), [16.0, 16.5])])
+def test_long_segment_stays_finite_and_settles(servo, omega):
+    """A hold lasting 1e5 s (cluster blocks included): settled on the held angle, modes at rest."""
+    n = len(omega)
+    r = SegmentResponse(servo, FlapCommand.hold(0.2), -0.1, 0.5, omega, 0.07, PAPER_GIM[:n], np.full(n, 1e-4), np.zeros(n))
+    y = r.evaluate(np.array([1000.0, 1e5]))
+    assert np.all(np.isfinite(y))
+    assert np.all(np.abs(y[0] - 0.2) < 1e-14) and np.all(np.abs(y[1:]) < 1e-14)
+    assert np.allclose(r.evaluate_one(1e5), y[:, 1], rtol=0, atol=1e-15)
 
 
 # -- bad input --------------------------------------------------------------------------------------

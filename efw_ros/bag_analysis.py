@@ -259,9 +259,27 @@ def check_model(rec: Recording, model) -> None:
                                     f"{model.n_modes}: pass --n-modes {rec.eta.shape[1]}")
 
 
+TRANSIT_MARGIN_NS = 10_000_000   # 10 ms
+
+
+def in_transit(t_ns: np.ndarray, rec: Recording, margin_ns: int = TRANSIT_MARGIN_NS) -> np.ndarray:
+    """True for stamps from a segment's t0 to its arrival at the recorder + ``margin_ns``: the
+    wing node may have evaluated them before that segment reached it (extrapolating the previous
+    one), so they need not equal the closed form of the final history."""
+    t = np.asarray(t_ns, np.int64)
+    mask = np.zeros(t.shape, bool)
+    first = min((s.t0_ns for _, s in rec.segments), default=None)
+    for recv, seg in rec.segments:
+        if seg.t0_ns == first:
+            continue
+        mask |= (t >= seg.t0_ns) & (t <= max(int(recv), seg.t0_ns) + margin_ns)
+    return mask
+
+
 @dataclass
 class Reevaluation:
-    """Largest |recorded − closed form| at the recorded stamps."""
+    """Largest |recorded − closed form| at the recorded stamps; ``*_settled`` leave out the
+    ``n_in_transit`` wing messages stamped while a new segment was on its way (``in_transit``)."""
 
     points_xyz: float = math.nan     # m, over every point and coordinate
     points_w: float = math.nan       # m
@@ -269,6 +287,10 @@ class Reevaluation:
     gamma_dot: float = math.nan      # rad/s
     eta: float = math.nan            # wing/modal_state
     eta_rel: float = math.nan        # over max |η|
+    points_xyz_settled: float = math.nan
+    points_w_settled: float = math.nan
+    eta_rel_settled: float = math.nan
+    n_in_transit: int = 0
     restarts: int = 0
 
 
@@ -289,16 +311,25 @@ def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
         y = pieces.evaluate(rec.joint_t_ns)
         out.gamma = float(np.max(np.abs(y[0] - rec.gamma)))
         out.gamma_dot = float(np.nanmax(np.abs(y[1] - rec.gamma_dot)))
+    def largest(d, keep):
+        return float(np.max(d[keep])) if np.any(keep) else math.nan
+
     if rec.modal_t_ns.size:
         y = pieces.evaluate(rec.modal_t_ns)
-        d = np.abs(y[3:3 + n].T - rec.eta)
+        d = np.abs(y[3:3 + n].T - rec.eta).max(axis=1)
+        scale = max(float(np.max(np.abs(rec.eta))), 1e-300)
         out.eta = float(np.max(d))
-        out.eta_rel = out.eta / max(float(np.max(np.abs(rec.eta))), 1e-300)
+        out.eta_rel = out.eta / scale
+        out.eta_rel_settled = largest(d, ~in_transit(rec.modal_t_ns, rec)) / scale
     if rec.points_t_ns.size:
         y = pieces.evaluate(rec.points_t_ns)
         xyz, w = closed_form_points(model, y)
-        out.points_xyz = float(np.max(np.abs(xyz - rec.points[:, :, :3])))
-        out.points_w = float(np.max(np.abs(w - rec.points[:, :, 3])))
+        dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
+        dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
+        transit = in_transit(rec.points_t_ns, rec)
+        out.points_xyz, out.points_w = float(np.max(dx)), float(np.max(dw))
+        out.points_xyz_settled, out.points_w_settled = largest(dx, ~transit), largest(dw, ~transit)
+        out.n_in_transit = int(np.sum(transit))
     return out
 
 
@@ -607,7 +638,11 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
               f" messages; {r.restarts} restart(s)):", "",
               f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
               f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
-              f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)", "",
+              f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",
+              f"- without the {r.n_in_transit} clouds stamped while a new segment was on its way to the wing "
+              f"node (from its t0 to its arrival + {TRANSIT_MARGIN_NS * 1e-6:.0f} ms; the node extrapolated "
+              f"the previous segment there): x, y, z {r.points_xyz_settled:.3e} m, w {r.points_w_settled:.3e} m, "
+              f"η {r.eta_rel_settled:.2e} of max |η|", "",
               "## Files", ""]
     lines += [f"- `{f.name}`" for f in a.files]
     return "\n".join(lines) + "\n"

@@ -118,8 +118,10 @@ def _profile(reliable: bool, transient_local: bool):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
 
 
-def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "efw_recorder", context=None):
-    """The recorder node: raw subscriptions on ``topics`` writing into ``bag``."""
+def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "efw_recorder", context=None,
+                       on_first_message=None):
+    """The recorder node: raw subscriptions on ``topics`` writing into ``bag``;
+    ``on_first_message(topic)`` is called when a topic's first message has been written."""
     import importlib
 
     from rclpy.node import Node
@@ -154,6 +156,8 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "
 
             def on_message(raw, topic=topic):
                 self.bag.write(topic, clock.now().nanoseconds, raw)
+                if on_first_message is not None and self.bag.counts[topic] == 1:
+                    on_first_message(topic)
 
             self._efw_subs[topic] = self.create_subscription(cls, topic, on_message, profile, raw=True)
             self._efw_qos[topic] = (reliable, transient_local)
@@ -182,10 +186,11 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "
 
 
 def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
-           duration: Optional[float] = None, ready=None, log=print) -> Dict[str, int]:
+           duration: Optional[float] = None, ready=None, on_first_message=None) -> Dict[str, int]:
     """Record ``topics`` (default: every efw_ros topic) into a new bag at ``out`` until
     ``duration`` seconds have passed or SIGINT/SIGTERM arrives; close the bag and return the
-    message count per topic. ``ready()`` is called once the subscriptions exist."""
+    message count per topic. ``ready()`` is called once the subscriptions exist,
+    ``on_first_message(topic)`` after each topic's first message."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -210,7 +215,7 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = None
         try:
-            node = make_recorder_node(bag, topic_list, context=context)
+            node = make_recorder_node(bag, topic_list, context=context, on_first_message=on_first_message)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
             bag.set_custom_data("efw_ros.recorder", "efw record")

@@ -175,6 +175,11 @@ def run(args) -> int:
         say("servo_node up")
         _wait_for(lambda: "publishing at" in wing.output(), args.timeout, [rec, servo, wing], "wing_node")
         say("wing_node up")
+        # the servo's initial segment and the wing's first cloud in the bag before the first command
+        for topic in ("/servo/segment", "/joint_states", "/wing/points"):
+            _wait_for(lambda t=topic: f"first message on {t}\n" in rec.output(), args.timeout, [rec, servo, wing],
+                      f"the recorder to receive {topic}")
+        say("recorder receives servo and wing")
         player = start("command_player", [py, "-m", "efw_ros.command_player"] + ros)
         _wait_for(lambda: "t = 0.000 s" in player.output(), args.timeout, [rec, servo, wing, player],
                   "the first command")

@@ -22,8 +22,11 @@ def run(args) -> int:
     def ready():
         print(f"efw record: recording into {args.out} (Ctrl-C to stop)", flush=True)
 
+    def first(topic):
+        print(f"efw record: first message on {topic}", flush=True)
+
     counts = record(args.out, args.topics or None, storage=args.storage, duration=args.duration,
-                    ready=ready)
+                    ready=ready, on_first_message=first)
     # the bag is closed: a second Ctrl-C while the counts print changes nothing
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)

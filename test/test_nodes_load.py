@@ -96,3 +96,17 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
         ros.close()
         servo.close()
         wing.close()
+
+
+def test_launch_file_compiles_and_starts_both_nodes_with_the_config_files(root):
+    """launch_ros is not installable here: the file must compile and name what it starts."""
+    import ast
+    src = (root / "launch" / "efw.launch.py").read_text()
+    tree = ast.parse(compile(src, "efw.launch.py", "exec", ast.PyCF_ONLY_AST))
+    nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") == "Node"]
+    kw = [{k.arg: getattr(k.value, "value", None) for k in c.keywords} for c in nodes]
+    assert [(k["package"], k["executable"], k["name"]) for k in kw] == [
+        ("efw_ros", "servo_node", "servo_node"), ("efw_ros", "wing_node", "wing_node")]
+    assert "generate_launch_description" in {f.name for f in tree.body if isinstance(f, ast.FunctionDef)}
+    for name in ("servo_node.yaml", "wing_node.yaml"):
+        assert name in src and (root / "config" / name).is_file()

@@ -112,3 +112,19 @@ def test_continued_command_keeps_the_input_signal():
     assert 0.0 <= new.phase < 2 * np.pi
     hold = FlapCommand.hold(0.2)
     assert continued_command(hold, elapsed) == hold
+
+
+def test_sample_grid_keeps_the_nominal_stamps():
+    from efw_ros.node_params import SampleGrid
+    g = SampleGrid(200.0, anchor_ns=1_000, max_burst=4)  # period 5 ms
+    assert g.period_ns == 5_000_000
+    assert g.due(999) == []                                  # before the anchor
+    assert g.due(1_000 + 5_000_100) == [5_001_000]            # first call: the newest grid time only
+    assert g.due(1_000 + 5_000_200) == []                     # a second call in the same period
+    assert g.due(1_000 + 10_000_000) == [10_001_000]          # exactly on the grid
+    # a tick 12.3 ms late publishes the two samples it missed and the current one
+    assert g.due(1_000 + 25_000_000 + 300) == [15_001_000, 20_001_000, 25_001_000]
+    # a stall of 100 ms: only the newest max_burst samples
+    assert g.due(1_000 + 125_000_000) == [110_001_000, 115_001_000, 120_001_000, 125_001_000]
+    g.restart(7)                                              # after a jump back
+    assert g.due(50) == [7] and g.due(5_000_007) == [5_000_007]

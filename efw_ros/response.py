@@ -182,11 +182,77 @@ def _fold_conjugates(lam: np.ndarray, R: np.ndarray, rtol: float = 1e-12):
     return lam[keep].copy(), R[:, keep]
 
 
-def _add_clusters(y: np.ndarray, rows, clusters, tau: np.ndarray) -> None:
-    for lam_bar, N, Lc, wc in clusters:
-        E = _expm_stack(N[None, :, :] * tau[:, None, None])   # (nt, p, p)
-        v = (E @ wc) * np.exp(lam_bar * tau)[:, None]          # (nt, p)
-        y[rows, :] += (Lc @ v.T).real
+def _sinhc(z: np.ndarray) -> np.ndarray:
+    """sinh(z)/z for complex z, |z| ≤ 1/2 (series below 1e-2, where sinh(z)/z would cancel)."""
+    z2 = z * z
+    series = 1.0 + z2 / 6.0 * (1.0 + z2 / 20.0)
+    big = np.abs(z) >= 1e-2
+    out = series
+    if big.any():
+        zb = z[big]
+        out = series.copy()
+        out[big] = np.sinh(zb) / zb
+    return out
+
+
+class _ClusterTerms:
+    """All cluster blocks of a segment, evaluated together: y += Re(L e^{Tτ} w) per block.
+
+    2×2 blocks T = [[a, b], [0, d]] (the usual case: one double or nearly double pole) use
+    e^{Tτ} = [[e^{aτ}, b·φ], [0, e^{dτ}]] with φ = (e^{aτ} − e^{dτ})/(a − d) written as
+    τ·e^{(a+d)τ/2}·sinh(hτ)/(hτ), h = (a − d)/2, where |hτ| ≤ 1/2 (no cancellation, exact at a = d).
+    Larger blocks: e^{λ̄τ}·e^{Nτ} by scaling and squaring, batched over blocks of equal size."""
+
+    def __init__(self, rows: int, blocks):
+        two = [(idx, cl) for idx, cl in blocks if cl[1].shape[0] == 2]
+        self.empty = not blocks
+        K = len(two)
+        self.k2 = K
+        if K:
+            T = np.array([cl[1] + cl[0] * np.eye(2) for _, cl in two])
+            self.a, self.b, self.d = T[:, 0, 0], T[:, 0, 1], T[:, 1, 1]
+            W = np.array([cl[3] for _, cl in two])
+            self.w0, self.w1 = W[:, 0], W[:, 1]
+            self.M0 = np.zeros((rows, K), dtype=complex)
+            self.M1 = np.zeros((rows, K), dtype=complex)
+            for k, (idx, cl) in enumerate(two):
+                self.M0[idx, k] = cl[2][:, 0]
+                self.M1[idx, k] = cl[2][:, 1]
+            diff = self.a - self.d
+            self.inv_diff = np.where(diff != 0, 1.0 / np.where(diff != 0, diff, 1.0), 0.0)
+            self.h = diff / 2.0
+            self.m = (self.a + self.d) / 2.0
+        self.groups = []
+        sizes = sorted({cl[1].shape[0] for _, cl in blocks} - {2})
+        for p in sizes:
+            sel = [(idx, cl) for idx, cl in blocks if cl[1].shape[0] == p]
+            N = np.array([cl[1] for _, cl in sel])
+            lam_bar = np.array([cl[0] for _, cl in sel])
+            W = np.array([cl[3] for _, cl in sel])
+            Lf = np.zeros((rows, len(sel), p), dtype=complex)
+            for k, (idx, cl) in enumerate(sel):
+                Lf[idx, k, :] = cl[2]
+            self.groups.append((N, lam_bar, W, Lf))
+
+    def add(self, y: np.ndarray, t: np.ndarray) -> None:
+        if self.k2:
+            ht = np.multiply.outer(self.h, t)
+            ea = np.exp(np.multiply.outer(self.a, t))
+            ed = np.exp(np.multiply.outer(self.d, t))
+            small = np.abs(ht) <= 0.5
+            phi = (ea - ed) * self.inv_diff[:, None]
+            if small.any():
+                tt = np.broadcast_to(t, ht.shape)[small]
+                mt = (np.broadcast_to(self.m[:, None], ht.shape)[small]) * tt
+                phi[small] = tt * np.exp(mt) * _sinhc(ht[small])
+            v0 = ea * self.w0[:, None] + (self.b * self.w1)[:, None] * phi
+            v1 = ed * self.w1[:, None]
+            y += (self.M0 @ v0 + self.M1 @ v1).real
+        for N, lam_bar, W, Lf in self.groups:
+            K, p = N.shape[0], N.shape[1]
+            E = _expm_stack(N[:, None, :, :] * t[None, :, None, None])        # (K, nt, p, p)
+            v = np.einsum("ktij,kj->kti", E, W) * np.exp(np.multiply.outer(lam_bar, t))[:, :, None]
+            y += np.einsum("rkp,ktp->rt", Lf, v).real
 
 
 class SegmentResponse:
@@ -378,6 +444,7 @@ class SegmentResponse:
                 np.add.at(R, (idx[:, None], cols[None, :]), Rp)
             for cl in cls:
                 self._clusters.append((idx, cl))
+        self._cluster_terms = _ClusterTerms(rows, self._clusters)
         self.poles, self.residues = _fold_conjugates(np.array(lam, dtype=complex), R)
         # real form for many instants: Re(R e^{λτ}) = e^{aτ}(Re R cos bτ − Im R sin bτ)
         self._a = self.poles.real.copy()
@@ -402,8 +469,8 @@ class SegmentResponse:
         E[m:] *= ea
         y = self._RR @ E
         y += self._const[:, None]
-        for idx, cl in self._clusters:
-            _add_clusters(y, idx, [cl], t)
+        if self._clusters:
+            self._cluster_terms.add(y, t)
         zero = t == 0.0
         if zero.any():
             y[:, zero] = self._y0[:, None]               # the initial state itself, exactly
@@ -416,9 +483,7 @@ class SegmentResponse:
         y = (self.residues @ np.exp(self.poles * tau)).real + self._const
         if self._clusters:
             y = y[:, None]
-            t = np.array([float(tau)])
-            for idx, cl in self._clusters:
-                _add_clusters(y, idx, [cl], t)
+            self._cluster_terms.add(y, np.array([float(tau)]))
             y = y[:, 0]
         return y
 

@@ -35,8 +35,9 @@ def model(cache_dir):
 
 
 class Rig:
-    def __init__(self, wing_params, servo_params=None, start_wing=True, harness_params=()):
-        self.ros = RosHarness("wing_test", parameter_overrides=harness_params)
+    def __init__(self, wing_params, servo_params=None, start_wing=True, wing_files=()):
+        self.ros = RosHarness("wing_test")
+        self.wing_files = list(wing_files)
         self.servo = start_node("efw_ros.servo_node", servo_params or {})
         self.wing = None
         self.wing_params = wing_params
@@ -53,7 +54,7 @@ class Rig:
             self.start_wing()
 
     def start_wing(self, wait=True):
-        self.wing = start_node("efw_ros.wing_node", self.wing_params)
+        self.wing = start_node("efw_ros.wing_node", self.wing_params, params_files=self.wing_files)
         if wait:
             assert self.ros.wait_for(lambda: len(self.points) >= 2 and len(self.modal) >= 2, 40), self.wing.output()
 
@@ -284,9 +285,15 @@ def test_bad_parameters_exit_nonzero_with_a_clear_message(tmp_path, cache_dir, p
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_exits_zero_without_traceback(cache_dir, sig):
-    rig = Rig({"cache_dir": cache_dir})
+def test_params_file_then_signal_exits_zero_without_traceback(cache_dir, sig):
+    rig = Rig({"cache_dir": cache_dir}, wing_files=[ROOT / "config" / "wing_node.yaml"])
     try:
+        import yaml
+        cfg = yaml.safe_load((ROOT / "config" / "wing_node.yaml").read_text())["wing_node"]["ros__parameters"]
+        got = rig.ros.get_parameters("wing_node", list(cfg))
+        assert got == dict(cfg, cache_dir=cache_dir)
+        r = rig.ros.set_parameters("wing_node", {"n_modes": 4})[0]
+        assert not r.successful and "read-only" in r.reason.lower()
         rc = rig.wing.stop(sig)
         out = rig.wing.output()
         assert rc == 0, out

@@ -64,6 +64,55 @@ def test_paper_scenario_vs_chained_integration():
     assert s.gamma == pytest.approx(math.radians(5), abs=1e-14) and np.abs(s.eta).max() < 1e-15
 
 
+def _expm_longdouble(A, tau):
+    """e^{Aτ} in x87 extended precision (eps 1.1e-19): Taylor degree 30 after scaling, squaring."""
+    LD = np.longdouble
+    M = A * LD(tau)
+    s = max(0, math.ceil(math.log2(max(float(np.abs(M).sum(axis=0).max()), 1e-30) / 0.25)))
+    X = M / LD(2) ** s
+    E = np.eye(A.shape[0], dtype=LD)
+    term = np.eye(A.shape[0], dtype=LD)
+    for k in range(1, 30):
+        term = term.dot(X) / LD(k)
+        E = E + term
+    for _ in range(s):
+        E = E.dot(E)
+    return E
+
+
+def test_paper_scenario_vs_extended_precision_matrix_exponential():
+    """Each mode with generator + servo as one 7-state linear system x' = A x, exponentiated in long
+    double (independent of the double-precision Schur/residue evaluation): agreement to 1e-11."""
+    LD = np.longdouble
+    assert np.finfo(LD).eps < 1e-18           # x87 80-bit (Linux x86-64) or IEEE quad
+    tl = paper_timeline()
+    t_ns = np.linspace(0, 10_000_000_000, 401).round().astype(np.int64)
+    y, _ = tl.evaluate(t_ns)
+    two_pi = 2 * LD("3.14159265358979323846264338327950288")
+    wc, zc = LD(6.0), LD(0.5)
+    for r in range(10):
+        def system(sine):
+            # states: c, s, k (γ_in = c + s), γ, γ̇, η_r, η̇_r
+            A = np.zeros((7, 7), dtype=LD)
+            if sine:
+                A[1, 2], A[2, 1] = two_pi, -two_pi
+            gdd = np.array([wc * wc, wc * wc, 0, -wc * wc, -2 * zc * wc, 0, 0], dtype=LD)
+            A[3, 4], A[4], A[5, 6] = 1, gdd, 1
+            A[6] = LD(GIM[r]) * gdd
+            A[6, 5] -= LD(OMEGA[r]) ** 2
+            A[6, 6] -= 2 * LD(0.07) * LD(OMEGA[r])
+            return A
+        A1, A2 = system(True), system(False)
+        x0 = np.array([0, 0, LD(math.radians(30)), 0, 0, 0, 0], dtype=LD)
+        xg = _expm_longdouble(A1, LD(42) / LD(10)).dot(x0)
+        xg[:3] = [LD(math.radians(5)), 0, 0]
+        ref = np.array([(_expm_longdouble(A1, LD(int(t)) / LD(10 ** 9)).dot(x0) if t < T_GLIDE else
+                         _expm_longdouble(A2, LD(int(t - T_GLIDE)) / LD(10 ** 9)).dot(xg)) for t in t_ns]).T.astype(float)
+        for mine, exact in ((y[0], ref[3]), (y[1], ref[4]), (y[3 + r], ref[5]), (y[13 + r], ref[6])):
+            m = np.abs(exact).max()
+            assert (np.all(mine == 0) if m == 0 else np.abs(mine - exact).max() / m <= 1e-11), r
+
+
 def test_state_continuity_at_command_change():
     tl = paper_timeline()
     old, new = tl.segments

@@ -40,6 +40,7 @@ TYPES = {
 GAMMA_TOL = 1e-9      # rad: segment continuity, as wing_node
 GAMMA_DOT_TOL = 1e-7  # rad/s
 MAX_GIF_FRAMES = 100
+PLOT_LEAD_S = 0.5     # histories start this long before the first command (the idle wait is cut)
 VIEW_ELEV, VIEW_AZIM = 12.0, 215.0   # from behind and above the right wing (REP 103: x forward, y left)
 
 
@@ -416,6 +417,7 @@ def plot_flap_angle(rec: Recording, segments, pieces, t_ref_ns: int, path) -> Pa
         tt = (seg.t0_ns - t_ref_ns) * NS
         if tt > t[0]:
             ax.axvline(tt, color="0.7", lw=0.8)
+    ax.set_xlim(left=max(float(t[0]), -PLOT_LEAD_S))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("flap angle [deg]")
     ax.set_title("Flap angle: command and servo (Eq. 17), cf. Fig. 4", fontsize=9)
@@ -443,6 +445,7 @@ def plot_node_histories(rec: Recording, nodes: Dict[str, int], model, t_ref_ns: 
     ax0.set_ylabel("y span [m]")
     ax0.set_aspect("equal")
     ax0.set_title("sample nodes", fontsize=8)
+    ax.set_xlim(left=max(float(t[0]), -PLOT_LEAD_S))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("elastic displacement w [mm]")
     ax.set_title("Elastic displacement of sample nodes, cf. Fig. 9-10", fontsize=9)
@@ -528,13 +531,16 @@ def animate(rec: Recording, model, t_ref_ns: int, path, max_frames: int = MAX_GI
     """Animated GIF of the recorded run (≤ ``max_frames`` frames, evenly spread)."""
     plt = _plt()
     from matplotlib.animation import FuncAnimation, PillowWriter
-    n = rec.points_t_ns.size
-    idx = np.unique(np.linspace(0, n - 1, min(max_frames, n)).round().astype(int))
+    first = int(np.searchsorted(rec.points_t_ns, t_ref_ns - int(PLOT_LEAD_S * 1e9)))
+    n = rec.points_t_ns.size - first
+    if n < 1:
+        first, n = 0, rec.points_t_ns.size
+    idx = first + np.unique(np.linspace(0, n - 1, min(max_frames, n)).round().astype(int))
     shape = _grid_shape(model)
     wmax = max(float(np.max(np.abs(rec.points[:, :, 3]))), 1e-12)
     cmap = plt.get_cmap("coolwarm")
     lim = _limits(rec.points)
-    fig = plt.figure(figsize=(4.8, 3.8), dpi=72)
+    fig = plt.figure(figsize=(5.6, 4.4), dpi=72)
     ax = fig.add_subplot(projection="3d")
 
     def draw(i):
@@ -610,10 +616,13 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
              f"Bag `{rec.path}` ({rec.storage}), {(rec.bag_end_ns - rec.bag_start_ns) * NS:.2f} s recorded. "
              f"Modal model: {model_label or model.source}, {model.n_modes} modes, {model.n_nodes} nodes "
              f"(f1 = {model.frequencies_hz[0]:.3f} Hz). Times are from the first command (t = 0).", "",
-             "## Messages", "", "| topic | messages | rate [Hz] |", "|---|---:|---:|"]
-    span = max((rec.bag_end_ns - rec.bag_start_ns) * NS, 1e-9)
+             "## Messages", "", "| topic | messages | rate from the stamps [Hz] |", "|---|---:|---:|"]
+    stamps = {rec.topic_names.get("joint_states"): rec.joint_t_ns, rec.topic_names.get("wing/points"): rec.points_t_ns,
+              rec.topic_names.get("wing/modal_state"): rec.modal_t_ns}
     for topic, n in rec.counts.items():
-        lines.append(f"| `{topic}` | {n} | {n / span:.1f} |")
+        t = stamps.get(topic)
+        rate = f"{(t.size - 1) / ((t[-1] - t[0]) * NS):.1f}" if t is not None and t.size > 2 else ""
+        lines.append(f"| `{topic}` | {n} | {rate} |")
     lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
     for seg in a.segments:
         c = seg.command

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .errors import InputError
-from .node_params import (SetParametersResult, continued_command, declare, output_qos, run_node,
+from .node_params import (continued_command, declare, output_qos, run_node,
                           sample_grid, segment_qos)
 from .ros_messages import encode_segment, joint_state
 from .servo import FlapCommand, Servo
@@ -68,7 +68,6 @@ class ServoNode(Node):
         self._joint_pub = self.create_publisher(JointState, "joint_states", output_qos("reliable"))
         self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, 100)
         self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, 100)
-        self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -155,17 +154,9 @@ class ServoNode(Node):
         self._start(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
 
     # -- live parameters -----------------------------------------------------------------------
-    def _check_parameters(self, params):
-        """Refuse a live change that leaves the servo invalid (ranges are checked by rclpy from
-        the descriptors before this runs)."""
-        for prm in params:
-            if prm.name in ("zeta_c", "omega_c"):
-                v = prm.value
-                if not isinstance(v, float) or not math.isfinite(v):
-                    return SetParametersResult(successful=False, reason=f"{prm.name} must be a finite double")
-        return SetParametersResult(successful=True)
-
     def _apply_parameters(self, params):
+        """After a successful live change (types, ranges and read-only are checked by rclpy from
+        the descriptors): new limits, or a new segment with the new servo."""
         names = {p.name: p.value for p in params}
         if "max_angle" in names:
             self._max_angle = float(names["max_angle"])

@@ -186,7 +186,8 @@ def test_live_servo_change_continues_the_sine_from_the_current_state(rig):
     t, g, gd = rig.joint_samples()
     np.testing.assert_allclose(g, tl.state(t).gamma, rtol=0, atol=1e-9)
 
-    for params, word in (({"omega_c": -1.0}, "range"), ({"zeta_c": 50.0}, "range"),
+    for params, word in (({"omega_c": -1.0}, "range"), ({"zeta_c": 50.0}, "range"), ({"omega_c": math.nan}, "range"),
+                         ({"zeta_c": 1}, "type"),
                          ({"publish_rate_hz": 50.0}, "read-only"), ({"initial_angle": 0.2}, "read-only")):
         r = rig.ros.set_parameters("servo_node", params)[0]
         assert not r.successful and word in r.reason.lower(), (params, r.reason)

@@ -204,11 +204,15 @@ def test_sim_time_stamps_follow_clock_and_gammas_agree(model, cache_dir):
         assert rig.ros.wait_for(lambda: (step(1) or True) and len(rig.points) >= 3, 40), rig.wing.output()
         rig.sine.publish(Float64MultiArray(data=[0.4, 1.0]))
         step(40)
-        rig.angle.publish(Float64(data=-0.2))
+        rig.angle.publish(Float64(data=0.5))
+        assert rig.ros.wait_for(lambda: len(rig.segs) >= 3, 5)
+        rig.angle.publish(Float64(data=-0.2))  # at the same clock value: replaces the hold at 0.5
+        assert rig.ros.wait_for(lambda: len(rig.segs) >= 4, 5)
         step(40)
         time.sleep(0.2)
         segs = rig.segments()
-        assert len(segs) == 3 and segs[1].t0_ns in published and segs[2].t0_ns in published
+        assert len(segs) == 4 and segs[2].t0_ns == segs[3].t0_ns and segs[3].command == FlapCommand.hold(-0.2)
+        assert segs[1].t0_ns in published and segs[2].t0_ns in published
         servo_t = {stamp_ns(m.header.stamp): m.position[0] for m in rig.joints.messages}
         clouds = rig.clouds()
         assert set(servo_t) <= published and {c[0] for c in clouds} <= published

@@ -115,7 +115,7 @@ class SampleGrid:
         return list(range(first, newest + 1, p))
 
 
-def sample_grid(node, rate_hz: float, catch_up_s: float = 0.1) -> SampleGrid:
+def sample_grid(node, rate_hz: float, catch_up_s: float = 0.25) -> SampleGrid:
     """A SampleGrid at ``rate_hz`` anchored just before now (the node's timer starts now), catching
     up at most ``catch_up_s`` of missed samples."""
     now = int(node.get_clock().now().nanoseconds)

@@ -119,7 +119,8 @@ class ServoNode(Node):
         for t in self._grid.due(self._time()):
             try:
                 st = self._timeline.state(t)
-            except InputError:  # older than the kept history (a very late tick): skip that sample
+            except InputError as exc:  # older than the kept history (a very late tick): skip that sample
+                self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
             self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
 

@@ -37,6 +37,7 @@ DEFAULT_WING = "rrs_wing.yaml"
 GAMMA_TOL = 1e-9  # rad: a segment's γ0 and the node's own γ at t0 must agree to this
 GAMMA_DOT_TOL = 1e-7  # rad/s
 HISTORY = 128  # segments kept: late samples (SampleGrid catch-up) may fall before the newest ones
+EPOCHS = 8  # timelines kept after restarts (overload skips, missed segments) for late samples
 
 
 def model_from_parameters(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
@@ -116,7 +117,7 @@ class WingNode(Node):
         self._frame_id = p["frame_id"]
         self._mode_names = tuple(f"mode_{r + 1}" for r in range(model.n_modes))
         self._timeline: Optional[Timeline] = None
-        self._epochs = []  # (start ns, Timeline): the current timeline and up to two earlier ones
+        self._epochs = []  # (start ns, Timeline): the current timeline and up to EPOCHS - 1 earlier ones
         self._seg_t0 = -1  # t0 of the newest segment in the timeline
         self._last_ns = -1  # newest evaluation time
         self._pending = deque()  # decoded segments not yet in the timeline (applied at the next tick)
@@ -137,12 +138,12 @@ class WingNode(Node):
 
     # -- timeline ------------------------------------------------------------------------------
     def _restart(self, t0_ns, servo, command, gamma0, gamma_dot0, eta0=None, eta_dot0=None, keep_past=True):
-        """A new Timeline from t0_ns on; the previous one still answers for earlier times
+        """A new Timeline from t0_ns on; the previous ones still answer for earlier times
         (late samples) unless ``keep_past`` is False (the clock went back)."""
         m = self._model
         self._timeline = Timeline(servo, m.omega, m.zeta, m.gim, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
                                   eta0=eta0, eta_dot0=eta_dot0, initial_command=command, max_segments=HISTORY)
-        self._epochs = (self._epochs[-2:] if keep_past else []) + [(t0_ns, self._timeline)]
+        self._epochs = (self._epochs[-(EPOCHS - 1):] if keep_past else []) + [(t0_ns, self._timeline)]
         self._seg_t0 = t0_ns
 
     def _state(self, t_ns):

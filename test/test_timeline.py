@@ -287,3 +287,19 @@ def test_bad_commands_and_queries():
             call()
         assert exc.value.field == field
     assert len(tl.segments) == 2
+
+
+def test_servo_only_timeline_without_modes():
+    """Zero modes (servo_node's use): γ of a step from rest is Eq. 32 exactly."""
+    empty = np.zeros(0)
+    tl = Timeline(SERVO, empty, empty, empty, t0_ns=5, gamma0=0.0)
+    tl.command(1_000_000_005, HOLD)
+    t = np.array([1_000_000_005, 1_500_000_005, 3_000_000_005])
+    s = tl.state(t)
+    assert s.eta.shape == (0, 3)
+    tau = (t - 1_000_000_005) * 1e-9
+    zc, wc = 0.5, 6.0
+    wd, psi = wc * math.sqrt(1 - zc * zc), math.atan(math.sqrt(1 - zc * zc) / zc)
+    exact = HOLD.offset - np.exp(-zc * wc * tau) * HOLD.offset / math.sqrt(1 - zc * zc) * np.sin(wd * tau + psi)
+    assert np.abs(s.gamma - exact).max() < 1e-16
+    assert tl.state(500_000_000).gamma == 0.0

@@ -1,21 +1,22 @@
 """Exact closed-form response of the servo and the wing modes over one command segment.
 
 Within a segment (τ = time since the segment started) the command generator, the servo (Eq. 17)
-and every mode (Eq. 9 with the inertial forcing of Eq. 15, N_r = Γ_r γ̈) form one linear,
+and every mode (Eq. 9 with the inertial forcing of Eq. 15, N_r = Γ_r γ̈) form a linear,
 time-invariant system ẋ = A x. Its solution x(τ) = e^{Aτ} x0 is written in spectral form,
 
-    y(τ) = Re( Σ_k R_k e^{λ_k τ} ) + Re( Σ_c e^{λ̄_c τ} L_c e^{N_c τ} w_c ),
+    y(τ) = c + Re( Σ_k R_k e^{λ_k τ} ) + Re( Σ_b L_b e^{T_b τ} w_b ),
 
 the closed form Σ residue·e^{pole·τ} that the paper's Eq. 21, 32, 38 and 50 write out by partial
-fractions, computed here without dividing by pole differences: the complex Schur form of A is
-reordered so that poles closer than ``CLUSTER_TOL``·max(1, |λ|) (repeated, nearly repeated and
-defective poles: resonance, ζ_c = 1, ω_r = ω_c with ζ_r = ζ_c, ...) form contiguous triangular
-blocks, the blocks are decoupled by Sylvester equations (well conditioned since the blocks are
-separated), a single pole gives one residue R_k and a cluster block keeps its own exact exponential
-e^{N_c τ} (N_c triangular, small diagonal spread). See docs/dynamics.md.
+fractions, computed without dividing by small pole differences. c is the exact equilibrium under
+the command's constant part. The driver (sine generator [s, k] + servo [γ − c, γ̇]) is put in
+complex Schur form once; each mode is a separate subsystem driven by it. Well-separated poles:
+the mode's residues follow from factored denominators (vectorised over modes). Poles closer than
+``CLUSTER_TOL``·max(1, |λ|) (resonance, ζ_c = 1, ω_r = ω_c with ζ_r = ζ_c, ζ_r ≈ 1, ...): the
+mode's own Schur form is reordered (``ztrsen``) so that each cluster is a contiguous triangular
+block, the blocks are decoupled by Sylvester equations (``ztrsyl``, well conditioned since the
+blocks are separated) and each cluster block T_b keeps its exact exponential. See
+docs/dynamics.md for the derivation, the exactness argument and the measured accuracy.
 
-State (before diagonal balancing): command generator [c] or [c, s, k] with
-γ_in = c + s, s = a·sin(Ωτ + φ), k = a·cos(Ωτ + φ); servo [γ, γ̇]; each forced mode [η_r, η̇_r].
 Output rows: γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n (``ROW_*`` and ``eta_rows``/``eta_dot_rows``).
 
 Point-force variant (the paper's Fig. 8 check): with ``generalised_force_coeff`` = φ_r(node) the

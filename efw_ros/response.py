@@ -451,6 +451,8 @@ class SegmentResponse:
         self._a = self.poles.real.copy()
         self._b = self.poles.imag.copy()
         self._RR = np.ascontiguousarray(np.hstack([self.residues.real, -self.residues.imag]))
+        work = max(1, self._RR.shape[0] * self._RR.shape[1])
+        self._chunk = int(min(4096, max(64, 2 ** math.floor(math.log2(240_000 / work)))))
 
     # -- evaluation --------------------------------------------------------------------------
     def evaluate(self, tau) -> np.ndarray:
@@ -460,6 +462,24 @@ class SegmentResponse:
             raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
+        y = np.empty((self.n_rows, t.shape[0]))
+        # blocks of instants: bounded temporaries, and products small enough that BLAS stays on
+        # one thread (a threaded GEMM is several times slower on a loaded machine)
+        chunk = self._chunk
+        for i0 in range(0, t.shape[0], chunk):
+            tc = t[i0:i0 + chunk]
+            yc = y[:, i0:i0 + chunk]
+            yc[...] = self._single_terms(tc)
+            if self._clusters:
+                self._cluster_terms.add(yc, tc)
+        y += self._const[:, None]
+        zero = t == 0.0
+        if zero.any():
+            y[:, zero] = self._y0[:, None]               # the initial state itself, exactly
+        return y
+
+    def _single_terms(self, t: np.ndarray) -> np.ndarray:
+        """Re Σ R_k e^{λ_k τ} in real form: [Re R, −Im R]·[e^{aτ}cos bτ; e^{aτ}sin bτ]."""
         m = self._a.shape[0]
         E = np.empty((2 * m, t.shape[0]))
         ph = np.multiply.outer(self._b, t)
@@ -468,14 +488,7 @@ class SegmentResponse:
         np.sin(ph, out=E[m:])
         E[:m] *= ea
         E[m:] *= ea
-        y = self._RR @ E
-        y += self._const[:, None]
-        if self._clusters:
-            self._cluster_terms.add(y, t)
-        zero = t == 0.0
-        if zero.any():
-            y[:, zero] = self._y0[:, None]               # the initial state itself, exactly
-        return y
+        return self._RR @ E
 
     def evaluate_one(self, tau: float) -> np.ndarray:
         """Rows at one instant τ [s] (the fast path): shape (3+2n,)."""

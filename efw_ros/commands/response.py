@@ -11,7 +11,7 @@ def add_arguments(p) -> None:
     src.add_argument("--modes", metavar="FILE", help="modal model: .npz, tables .yaml (config/paper_modes.yaml), CalculiX .dat/.frd")
     src.add_argument("--config", metavar="WING_YAML", help="wing YAML: FEM modes (cached)")
     p.add_argument("--scenario", metavar="YAML", default=None,
-                   help="scenario YAML (default: the installed config/scenario_paper.yaml)")
+                   help="scenario YAML (default: the installed config/scenario_paper.yaml); its modal_damping, if set, overrides the modes' damping")
     p.add_argument("--t-end", type=float, default=None, help="end time [s] (default: the scenario's t_end, else 10)")
     p.add_argument("--dt", type=float, default=0.001, help="output step [s] (default 0.001)")
     p.add_argument("--n-modes", type=int, default=None, help="use only the first N modes")
@@ -40,17 +40,19 @@ def run(args) -> int:
     if dt_ns < 1:
         raise InputError("--dt", f"must be at least 1 ns, got {dt}")
     n_t = end_ns // dt_ns + 1
-    if n_t > 50_000_000:
-        raise InputError("--dt", f"{n_t} output rows: choose a larger --dt or a smaller --t-end")
-    t_ns = np.arange(n_t, dtype=np.int64) * dt_ns
-    y, _ = scenario.timeline(model).evaluate(t_ns)
+    if n_t > 20_000_000:
+        raise InputError("--dt", f"{n_t} output rows (limit 20,000,000): choose a larger --dt or a smaller --t-end")
+    timeline = scenario.timeline(model)
     n = model.n_modes
     header = ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r + 1}" for r in range(n)]
-    table = np.column_stack([t_ns * 1e-9, y[:3 + n].T])
+    fmt = ["%.15g"] + ["%.17g"] * (3 + n)
     out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
     try:
         out.write(",".join(header) + "\n")
-        np.savetxt(out, table, delimiter=",", fmt=["%.15g"] + ["%.17g"] * (table.shape[1] - 1))
+        for i0 in range(0, n_t, 100_000):               # blocks: bounded memory for long runs
+            t_ns = np.arange(i0, min(n_t, i0 + 100_000), dtype=np.int64) * dt_ns
+            y, _ = timeline.evaluate(t_ns)
+            np.savetxt(out, np.column_stack([t_ns * 1e-9, y[:3 + n].T]), delimiter=",", fmt=fmt)
     finally:
         if out is not sys.stdout:
             out.close()

@@ -26,7 +26,7 @@ is no servo and the γ rows are zero.
 from __future__ import annotations
 
 import math
-from typing import List, Optional, Tuple
+from typing import List, Optional
 
 import numpy as np
 from scipy.linalg import lapack, matrix_balance, schur

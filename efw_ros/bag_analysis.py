@@ -249,38 +249,36 @@ class _Pieces:
 
 
 def check_model(rec: Recording, model) -> None:
-    """The modal model must be the wing node's: same node count (and x positions), same modes."""
+    """The modal model must be the wing node's: same node count and chordwise positions, same
+    number of modes."""
     if model.shapes is None or model.nodes is None:
         raise InputError("modes", "the modal model has no mode shapes and nodes")
     if rec.n_nodes and rec.n_nodes != model.n_nodes:
         raise InputError("config", f"the bag's wing/points have {rec.n_nodes} points but the modal model "
                                    f"has {model.n_nodes} nodes: pass the wing node's --config/--modes")
+    if rec.n_nodes and rec.points.shape[0]:
+        # Eq. 62 keeps the chordwise coordinate: x (REP 103, forward) = −x_aft of the node
+        dx = float(np.max(np.abs(rec.points[0, :, 0] + model.nodes[:, 0])))
+        if dx > 1e-5:
+            raise InputError("config", f"the recorded chordwise positions differ from the model's nodes by up to "
+                                       f"{dx:.3g} m: pass the wing node's --config/--modes")
     if rec.eta.size and rec.eta.shape[1] != model.n_modes:
         raise InputError("n_modes", f"the bag's wing/modal_state has {rec.eta.shape[1]} modes, the model "
                                     f"{model.n_modes}: pass --n-modes {rec.eta.shape[1]}")
 
 
-TRANSIT_MARGIN_NS = 10_000_000   # 10 ms
-
-
-def in_transit(t_ns: np.ndarray, rec: Recording, margin_ns: int = TRANSIT_MARGIN_NS) -> np.ndarray:
-    """True for stamps from a segment's t0 to its arrival at the recorder + ``margin_ns``: the
-    wing node may have evaluated them before that segment reached it (extrapolating the previous
-    one), so they need not equal the closed form of the final history."""
-    t = np.asarray(t_ns, np.int64)
-    mask = np.zeros(t.shape, bool)
-    first = min((s.t0_ns for _, s in rec.segments), default=None)
-    for recv, seg in rec.segments:
-        if seg.t0_ns == first:
-            continue
-        mask |= (t >= seg.t0_ns) & (t <= max(int(recv), seg.t0_ns) + margin_ns)
-    return mask
+POINT_TOL = 1e-6     # m: a float32 cloud equals a closed form to this (coordinates up to ~0.5 m)
+ETA_TOL = 1e-9       # relative to max |η|
 
 
 @dataclass
 class Reevaluation:
-    """Largest |recorded − closed form| at the recorded stamps; ``*_settled`` leave out the
-    ``n_in_transit`` wing messages stamped while a new segment was on its way (``in_transit``)."""
+    """Largest |recorded − closed form| at the recorded stamps.
+
+    The wing node evaluates each tick with the segments it has; a tick shortly after a new
+    command, before that segment has reached the node, extrapolates the previous segment. Those
+    messages are recognised by equalling that extrapolation (``n_extrapolated``); the
+    ``*_settled`` values leave them out, ``n_unexplained`` counts messages that equal neither."""
 
     points_xyz: float = math.nan     # m, over every point and coordinate
     points_w: float = math.nan       # m
@@ -291,8 +289,26 @@ class Reevaluation:
     points_xyz_settled: float = math.nan
     points_w_settled: float = math.nan
     eta_rel_settled: float = math.nan
-    n_in_transit: int = 0
+    n_extrapolated: int = 0          # clouds
+    n_extrapolated_eta: int = 0      # modal states
+    n_unexplained: int = 0           # clouds or modal states equal to neither
     restarts: int = 0
+
+
+def extrapolated_rows(pieces, t_ns: np.ndarray) -> np.ndarray:
+    """Timeline rows at ``t_ns`` from the segment *before* the one in force (its closed form
+    continued past its end); NaN where there is no earlier segment."""
+    segs = pieces.segments
+    t_ns = np.asarray(t_ns, np.int64)
+    starts = np.array([s.t0_ns for s in segs], np.int64)
+    k = np.searchsorted(starts, t_ns, side="right") - 1
+    n = pieces.timelines[0].n_modes
+    y = np.full((3 + 2 * n, t_ns.size), np.nan)
+    for i in np.unique(k[k >= 1]):
+        sel = k == i
+        prev = segs[i - 1]
+        y[:, sel] = prev.response.evaluate((t_ns[sel] - np.int64(prev.t0_ns)) * NS)
+    return y
 
 
 def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -319,18 +335,33 @@ def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
         y = pieces.evaluate(rec.modal_t_ns)
         d = np.abs(y[3:3 + n].T - rec.eta).max(axis=1)
         scale = max(float(np.max(np.abs(rec.eta))), 1e-300)
-        out.eta = float(np.max(d))
-        out.eta_rel = out.eta / scale
-        out.eta_rel_settled = largest(d, ~in_transit(rec.modal_t_ns, rec)) / scale
+        off = d > ETA_TOL * scale
+        extrap = np.zeros_like(off)
+        if np.any(off):
+            ye = extrapolated_rows(pieces, rec.modal_t_ns[off])
+            de = np.abs(ye[3:3 + n].T - rec.eta[off]).max(axis=1)
+            extrap[off] = de <= ETA_TOL * scale          # NaN (no earlier segment) compares False
+        out.eta, out.eta_rel = float(np.max(d)), float(np.max(d)) / scale
+        out.eta_rel_settled = largest(d, ~extrap) / scale
+        out.n_extrapolated_eta = int(np.sum(extrap))
+        out.n_unexplained += int(np.sum(off & ~extrap))
     if rec.points_t_ns.size:
         y = pieces.evaluate(rec.points_t_ns)
         xyz, w = closed_form_points(model, y)
         dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
         dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
-        transit = in_transit(rec.points_t_ns, rec)
+        off = dx > POINT_TOL
+        extrap = np.zeros_like(off)
+        if np.any(off):
+            ye = extrapolated_rows(pieces, rec.points_t_ns[off])
+            ok = ~np.isnan(ye[0])
+            xe, _ = closed_form_points(model, np.nan_to_num(ye))
+            de = np.abs(xe - rec.points[off, :, :3]).max(axis=(1, 2))
+            extrap[off] = ok & (de <= POINT_TOL)
         out.points_xyz, out.points_w = float(np.max(dx)), float(np.max(dw))
-        out.points_xyz_settled, out.points_w_settled = largest(dx, ~transit), largest(dw, ~transit)
-        out.n_in_transit = int(np.sum(transit))
+        out.points_xyz_settled, out.points_w_settled = largest(dx, ~extrap), largest(dw, ~extrap)
+        out.n_extrapolated = int(np.sum(extrap))
+        out.n_unexplained += int(np.sum(off & ~extrap))
     return out
 
 
@@ -648,10 +679,11 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
               f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
               f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
               f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",
-              f"- without the {r.n_in_transit} clouds stamped while a new segment was on its way to the wing "
-              f"node (from its t0 to its arrival + {TRANSIT_MARGIN_NS * 1e-6:.0f} ms; the node extrapolated "
-              f"the previous segment there): x, y, z {r.points_xyz_settled:.3e} m, w {r.points_w_settled:.3e} m, "
-              f"η {r.eta_rel_settled:.2e} of max |η|", "",
+              f"- {r.n_extrapolated} cloud(s) and {r.n_extrapolated_eta} modal state(s) were evaluated by the wing "
+              f"node before a new segment had reached it: they equal the previous segment's closed form "
+              f"continued (to {POINT_TOL:g} m). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
+              f"w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|",
+              f"- messages equal to neither: {r.n_unexplained}", "",
               "## Files", ""]
     lines += [f"- `{f.name}`" for f in a.files]
     return "\n".join(lines) + "\n"

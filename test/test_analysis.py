@@ -47,9 +47,11 @@ def _header(t_ns, frame=""):
     return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
 
 
-def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None):
+def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=False):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
-    first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz."""
+    first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
+    ``stale``: the cloud and modal state 3 ms after the hold command are evaluated from the sine
+    segment continued (what the wing node does before the new segment reaches it)."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -68,7 +70,15 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
                                             velocity=np.array([st.gamma_dot[k]]), effort=np.zeros(0))
         msgs.append(("joint_states", int(t) + 500_000, m))
     tp = np.arange(T0, T0 + int(t_end * 1e9), 10_000_000, dtype=np.int64)
+    if stale:
+        tp = np.sort(np.append(tp, T0 + 803_000_000))
     sp = tl.state(tp)
+    if stale:
+        k = int(np.searchsorted(tp, T0 + 803_000_000))
+        y = segs[0].response.evaluate(np.array([0.803]))
+        sp.gamma[k] = y[0, 0]
+        sp.eta[:, k] = y[3:3 + model.n_modes, 0]
+        sp.eta_dot[:, k] = y[3 + model.n_modes:, 0]
     w = elastic_displacement(model.shapes, sp.eta)
     xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103")
     fields = [T["sensor_msgs/msg/PointField"](name=c, offset=4 * i, datatype=7, count=1) for i, c in enumerate("xyzw")]
@@ -142,6 +152,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
     assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
     assert a.reevaluation.restarts == 0
+    assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
     assert a.recording.counts[f"{ns}/wing/points"] == tp.size
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
 
@@ -154,6 +165,19 @@ def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):
     r = ba.reevaluate(ba.read_bag(bag), model)
     assert r.points_xyz == pytest.approx(1e-3, rel=1e-3)
     assert r.gamma < 1e-12
+    assert r.n_unexplained == 1 and r.n_extrapolated == 0
+
+
+def test_a_cloud_ahead_of_its_segment_is_recognised(tmp_path, small_wing):
+    """A cloud evaluated from the previous segment continued (3 ms after the command) is told
+    apart: it differs from the final history but equals the extrapolation."""
+    _, model, _ = small_wing
+    bag = tmp_path / "bag"
+    write_bag(bag, model, stale=True)
+    r = ba.reevaluate(ba.read_bag(bag), model)
+    assert r.points_xyz > 1e-6                       # the stale cloud differs from the final history
+    assert r.n_extrapolated == 1 and r.n_extrapolated_eta == 1 and r.n_unexplained == 0
+    assert r.points_xyz_settled < 1e-7 and r.eta_rel_settled < 1e-10
 
 
 def _one_line_exit_2(r, word):
@@ -189,6 +213,14 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, small_wing):
     _one_line_exit_2(efw("analyze", str(good), "--out", str(blocker / "sub"), *common), "out")
     # the modal model of another wing: the node counts differ
     _one_line_exit_2(efw("analyze", str(good), "--out", str(tmp_path / "o")), "config")
+    # same node count, another chord: the positions give it away
+    import yaml as _y
+    other_wing = tmp_path / "wider.yaml"
+    cfg = _y.safe_load(wing.read_text())
+    cfg["plate"]["chord"] = 0.35
+    other_wing.write_text(_y.safe_dump(cfg))
+    _one_line_exit_2(efw("analyze", str(good), "--out", str(tmp_path / "o"), "--config", str(other_wing),
+                         "--cache-dir", str(cache)), "chordwise positions")
     # no servo/segment: nothing to re-evaluate
     noseg = tmp_path / "noseg"
     write_bag(noseg, model, topics={"joint_states", "wing/points"})

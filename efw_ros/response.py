@@ -388,7 +388,8 @@ class SegmentResponse:
             # Fast path (all poles well separated): particular part at the driver's poles, residue
             # Γ_r(u·V_j)/((λ_j − μ+)(λ_j − μ−)), plus the free modes fitted to (η0, η̇0).
             q = self.coupling[F, None] * (u @ V)[None, :] if lamG.size else np.zeros((F.size, 0))
-            P = q / ((lamG[None, :] - mu_p[F, None]) * (lamG[None, :] - mu_m[F, None]))
+            den = (lamG[None, :] - mu_p[F, None]) * (lamG[None, :] - mu_m[F, None])
+            P = q / np.where(den == 0, 1.0, den)          # den = 0 only for unforced modes (q = 0)
             e0 = eta0[F] - P.sum(axis=1)
             e1 = eta_dot0[F] - (P * lamG[None, :]).sum(axis=1)
             mp, mm = mu_p[F], mu_m[F]

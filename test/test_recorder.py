@@ -166,3 +166,22 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, case):
     assert len(lines) == 1 if case != "storage" else lines[-1].startswith("usage") or "invalid choice" in lines[-1]
     assert ("out" in lines[-1]) if case in ("exists", "no_parent") else True
     assert ("duration" in lines[-1]) if case == "duration" else True
+
+
+def test_a_topic_outside_efw_ros_is_subscribed_when_its_publisher_appears(tmp_path):
+    """Type and QoS come from the graph: std_msgs/String on /chatter, best effort."""
+    from std_msgs.msg import String
+    bag = tmp_path / "bag"
+    rec = start_recorder(bag, "chatter")
+    with rec, RosHarness("pub_chatter") as h:
+        pub = h.publisher("chatter", String, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        assert h.wait_for_subscribers(pub, 1, 20)
+        time.sleep(0.2)
+        for k in range(10):
+            pub.publish(String(data=f"m{k}"))
+            time.sleep(0.01)
+        time.sleep(0.3)
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
+    got, meta = read(bag)
+    texts = [m.data for _, m in got["/chatter"]]
+    assert len(texts) >= 8 and texts == [f"m{k}" for k in range(10 - len(texts), 10)]

@@ -433,7 +433,7 @@ def commanded_angle(segments: Sequence, t_ns: np.ndarray) -> np.ndarray:
     return out
 
 
-def plot_flap_angle(rec: Recording, segments, pieces, t_ref_ns: int, path) -> Path:
+def plot_flap_angle(rec: Recording, segments, t_ref_ns: int, path) -> Path:
     """Fig. 4: commanded angle and the servo output (recorded joint_states and the closed form)."""
     plt = _plt()
     t_ns = rec.joint_t_ns
@@ -621,7 +621,7 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     reev = reevaluate(rec, model, pieces)
     nodes = sample_nodes(model)
     t_ref = scenario_start_ns(segments)
-    files = [plot_flap_angle(rec, segments, pieces, t_ref, out / "demo_flap_angle.png")]
+    files = [plot_flap_angle(rec, segments, t_ref, out / "demo_flap_angle.png")]
     key = None
     if rec.points_t_ns.size:
         key = key_numbers(rec.points_t_ns, rec.points[:, :, 3].astype(np.float64), nodes, t_ref)

@@ -174,3 +174,23 @@ def test_analysis_outputs_and_report_numbers(run):
     m = re.search(r"Without them: x, y, z (\S+) m", rep)
     assert m and float(m.group(1)) < 1e-6, rep
     assert "messages equal to neither: 0" in rep
+
+
+def test_efw_demo_runs_the_nodes_and_cleans_up(tmp_path):
+    """`efw demo` (what `make demo` runs) on the short scenario, without the GIF: exit 0, the
+    results where it says, and none of its processes left (~15 s)."""
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(SHORT)
+    out = tmp_path / "demo"
+    r = subprocess.run([sys.executable, "-m", "efw_ros.cli", "demo", "--out", str(out), "--scenario", str(scenario),
+                        "--no-gif"], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stdout + r.stderr
+    work = re.search(r"node logs in (\S+)", r.stdout).group(1)
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert work not in ps and str(out / "bag") not in ps
+    for name in ("demo_flap_angle.png", "demo_node_histories.png", "demo_first_cycle.png", "report.md"):
+        assert (out / name).is_file()
+    assert f"results in {out}/" in r.stdout and "recorder receives servo and wing" in r.stdout
+    rec = ba.read_bag(out / "bag")
+    assert rec.counts["/flap_sine_cmd"] == 1 and rec.counts["/flap_angle_cmd"] == 1
+    assert "messages equal to neither: 0" in (out / "report.md").read_text()

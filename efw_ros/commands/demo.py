@@ -125,11 +125,6 @@ def run(args) -> int:
 
     t_start = time.monotonic()
 
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    previous_term = signal.signal(signal.SIGTERM, on_term)
-
     def say(msg: str) -> None:
         print(f"[{time.monotonic() - t_start:6.1f} s] {msg}", flush=True)
 
@@ -164,6 +159,10 @@ def run(args) -> int:
         procs.append(p)
         return p
 
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous_term = signal.signal(signal.SIGTERM, on_term)
     status = 1
     try:
         rec = start("recorder", [py, "-m", "efw_ros.cli", "record", "--out", str(bag), "--storage", args.storage])

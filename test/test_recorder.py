@@ -120,16 +120,19 @@ def test_interrupted_recording_leaves_a_readable_bag(tmp_path, sig):
 
 def test_sqlite3_transient_local_and_best_effort_publishers(tmp_path):
     """A transient-local segment published before the recorder starts is recorded (late
-    joiner); a best-effort wing/points publisher is recorded too (the subscription adapts)."""
+    joiner); a best-effort wing/points publisher that appears later is recorded too (the
+    recorder's reliable subscription is re-created best effort)."""
     bag = tmp_path / "bag"
     with RosHarness("pub_qos") as h:
         seg_pub = h.publisher("servo/segment", Float64MultiArray,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
         seg_pub.publish(Float64MultiArray(data=[1.0, 2.0, 3.0]))
-        pts = h.publisher("wing/points", PointCloud2, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         rec = start_recorder(bag, "--storage", "sqlite3")
         with rec:
+            # appears after the recorder's reliable subscription: the recorder re-subscribes
+            pts = h.publisher("wing/points", PointCloud2,
+                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
             assert h.wait_for_subscribers(pts, 1, 20)
             time.sleep(0.3)
             for k in range(20):

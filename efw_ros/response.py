@@ -17,6 +17,10 @@ block, the blocks are decoupled by Sylvester equations (``ztrsyl``, well conditi
 blocks are separated) and each cluster block T_b keeps its exact exponential. See
 docs/dynamics.md for the derivation, the exactness argument and the measured accuracy.
 
+The initial state and the command's amplitude, phase and offset enter linearly (through x0): all
+of the above that does not depend on them is a ``_Plan``, cached per (servo, command frequency or
+constant, modes, parts at rest) in a small LRU, so chaining a segment costs the projection of x0.
+
 Output rows: γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n (``ROW_*`` and ``eta_rows``/``eta_dot_rows``).
 
 Point-force variant (the paper's Fig. 8 check): with ``generalised_force_coeff`` = φ_r(node) the
@@ -26,6 +30,7 @@ is no servo and the γ rows are zero.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from typing import List, Optional
 
 import numpy as np
@@ -121,13 +126,14 @@ def _balanced_schur(A: np.ndarray):
 
 
 class _Spectral:
-    """y(τ) = C e^{Aτ} x0 as single-pole terms (lam, R) plus cluster blocks (see module docstring),
-    from a Schur form A = D Z U Zᴴ D⁻¹ (``_balanced_schur``)."""
+    """C e^{Aτ} x0 as a linear map of x0, from a Schur form A = D Z U Zᴴ D⁻¹ (``_balanced_schur``):
+    single poles ``lam`` with C-columns ``L`` and weight rows ``W`` (the term of pole k is
+    L[:, k]·(W[k]·x0) e^{λ_k τ}), and cluster blocks (λ̄, N = T_b − λ̄, L_b, W_b) whose term is
+    L_b e^{λ̄τ} e^{Nτ} (W_b x0). Nothing here depends on x0 (see the module docstring)."""
 
-    __slots__ = ("lam", "R", "clusters")
+    __slots__ = ("lam", "L", "W", "clusters")
 
-    def __init__(self, U: np.ndarray, Z: np.ndarray, d: np.ndarray, C: np.ndarray, x0: np.ndarray,
-                 tol: float = CLUSTER_TOL):
+    def __init__(self, U: np.ndarray, Z: np.ndarray, d: np.ndarray, C: np.ndarray, tol: float = CLUSTER_TOL):
         n = U.shape[0]
         labels = _clusters(np.diag(U), tol)
         if len(set(labels.tolist())) < n:
@@ -147,40 +153,43 @@ class _Spectral:
             Y[:, i1:] += Y[:, i0:i1] @ X
             Yinv[i0:i1, :] -= X @ Yinv[i1:, :]
         L = (C * d[None, :]) @ (Z @ Y)
-        w = Yinv @ (Z.conj().T @ (x0 / d))
+        W = (Yinv @ Z.conj().T) / d[None, :]          # w = W x0 = Yinv Zᴴ D⁻¹ x0
         single = [i0 for i0, i1 in blocks if i1 - i0 == 1]
-        keep = [i for i in single if w[i] != 0.0]
-        self.lam = np.diag(U)[keep].copy()
-        self.R = L[:, keep] * w[keep][None, :]
+        self.lam = np.diag(U)[single].copy()
+        self.L = L[:, single]
+        self.W = W[single]
         self.clusters = []
         for i0, i1 in blocks:
-            if i1 - i0 > 1 and np.any(w[i0:i1] != 0.0):
+            if i1 - i0 > 1:
                 T = U[i0:i1, i0:i1]
-                d = np.diag(T)
+                dg = np.diag(T)
                 # shift by the least damped member: Re diag(N) ≤ 0, so e^{Nτ} cannot overflow
-                lam_bar = complex(d.real.max(), d.imag.mean())
-                self.clusters.append((lam_bar, T - lam_bar * np.eye(i1 - i0), L[:, i0:i1], w[i0:i1]))
+                lam_bar = complex(dg.real.max(), dg.imag.mean())
+                self.clusters.append((lam_bar, T - lam_bar * np.eye(i1 - i0), L[:, i0:i1], W[i0:i1]))
 
 
-def _fold_conjugates(lam: np.ndarray, R: np.ndarray, rtol: float = 1e-12):
+def _fold_map(lam: np.ndarray, rtol: float = 1e-12):
     """A is real, so Re(R' e^{λ'τ}) = Re(conj(R') e^{conj(λ')τ}): the term of a lower-half-plane
     pole λ' whose conjugate is (to rounding, ``rtol``) an upper-half-plane pole λ joins λ's
-    residue. Halves the exponentials to evaluate; unpaired and real poles stay as they are."""
+    column, conjugated. Halves the exponentials to evaluate; unpaired and real poles stay.
+    Returns (kept poles, folded column of every pole, conjugated flag of every pole)."""
+    m = lam.shape[0]
+    target = np.arange(m)
+    conj = np.zeros(m, dtype=bool)
     upper = np.nonzero(lam.imag > 0)[0]
     lower = np.nonzero(lam.imag < 0)[0]
-    if not upper.size or not lower.size:
-        return lam, R
-    used = np.zeros(lam.shape[0], dtype=bool)
-    R = R.copy()
-    for i in upper:
-        d = np.abs(lam[lower] - np.conj(lam[i]))
-        k = int(np.argmin(d))
-        j = lower[k]
-        if not used[j] and d[k] <= rtol * max(1.0, abs(lam[i])):
-            R[:, i] += np.conj(R[:, j])
-            used[j] = True
-    keep = ~used
-    return lam[keep].copy(), R[:, keep]
+    if upper.size and lower.size:
+        for i in upper:
+            d = np.abs(lam[lower] - np.conj(lam[i]))
+            k = int(np.argmin(d))
+            j = lower[k]
+            if not conj[j] and d[k] <= rtol * max(1.0, abs(lam[i])):
+                target[j] = i
+                conj[j] = True
+    keep = np.nonzero(~conj)[0]
+    new_index = np.full(m, -1)
+    new_index[keep] = np.arange(keep.size)
+    return lam[keep].copy(), new_index[target], conj
 
 
 def _sinhc(z: np.ndarray) -> np.ndarray:
@@ -196,8 +205,9 @@ def _sinhc(z: np.ndarray) -> np.ndarray:
     return out
 
 
-class _ClusterTerms:
-    """All cluster blocks of a segment, evaluated together: y += Re(L e^{Tτ} w) per block.
+class _ClusterPlan:
+    """All cluster blocks of a segment, evaluated together: y += Re(L e^{Tτ} w) per block, with the
+    weights w linear in the segment's input vector x (w = W x, W per block from ``_Spectral``).
 
     2×2 blocks T = [[a, b], [0, d]] (the usual case: one double or nearly double pole) use
     e^{Tτ} = [[e^{aτ}, b·φ], [0, e^{dτ}]] with φ = (e^{aτ} − e^{dτ})/(a − d) written as
@@ -212,8 +222,8 @@ class _ClusterTerms:
         if K:
             T = np.array([cl[1] + cl[0] * np.eye(2) for _, cl in two])
             self.a, self.b, self.d = T[:, 0, 0], T[:, 0, 1], T[:, 1, 1]
-            W = np.array([cl[3] for _, cl in two])
-            self.w0, self.w1 = W[:, 0], W[:, 1]
+            Wm = np.array([cl[3] for _, cl in two])            # (K, 2, n_in)
+            self.W0, self.W1 = np.ascontiguousarray(Wm[:, 0]), np.ascontiguousarray(Wm[:, 1])
             self.M0 = np.zeros((rows, K), dtype=complex)
             self.M1 = np.zeros((rows, K), dtype=complex)
             for k, (idx, cl) in enumerate(two):
@@ -229,31 +239,255 @@ class _ClusterTerms:
             sel = [(idx, cl) for idx, cl in blocks if cl[1].shape[0] == p]
             N = np.array([cl[1] for _, cl in sel])
             lam_bar = np.array([cl[0] for _, cl in sel])
-            W = np.array([cl[3] for _, cl in sel])
+            Wm = np.array([cl[3] for _, cl in sel])            # (K, p, n_in)
             Lf = np.zeros((rows, len(sel), p), dtype=complex)
             for k, (idx, cl) in enumerate(sel):
                 Lf[idx, k, :] = cl[2]
-            self.groups.append((N, lam_bar, W, Lf))
+            self.groups.append((N, lam_bar, Wm, Lf))
+
+    def weights(self, x: np.ndarray) -> "_ClusterTerms":
+        """The blocks with their weights for input vector ``x``."""
+        if self.k2:
+            w0, w1 = self.W0 @ x, self.W1 @ x
+        else:
+            w0 = w1 = None
+        return _ClusterTerms(self, w0, w1, [Wm @ x for _, _, Wm, _ in self.groups])
+
+
+class _ClusterTerms:
+    """The cluster blocks of one segment (a ``_ClusterPlan`` and the weights of its input)."""
+
+    __slots__ = ("plan", "w0", "w1", "gw")
+
+    def __init__(self, plan: _ClusterPlan, w0, w1, gw):
+        self.plan, self.w0, self.w1, self.gw = plan, w0, w1, gw
 
     def add(self, y: np.ndarray, t: np.ndarray) -> None:
-        if self.k2:
-            ht = np.multiply.outer(self.h, t)
-            ea = np.exp(np.multiply.outer(self.a, t))
-            ed = np.exp(np.multiply.outer(self.d, t))
+        P = self.plan
+        if P.k2:
+            ht = np.multiply.outer(P.h, t)
+            ea = np.exp(np.multiply.outer(P.a, t))
+            ed = np.exp(np.multiply.outer(P.d, t))
             small = np.abs(ht) <= 0.5
-            phi = (ea - ed) * self.inv_diff[:, None]
+            phi = (ea - ed) * P.inv_diff[:, None]
             if small.any():
                 tt = np.broadcast_to(t, ht.shape)[small]
-                mt = (np.broadcast_to(self.m[:, None], ht.shape)[small]) * tt
+                mt = (np.broadcast_to(P.m[:, None], ht.shape)[small]) * tt
                 phi[small] = tt * np.exp(mt) * _sinhc(ht[small])
-            v0 = ea * self.w0[:, None] + (self.b * self.w1)[:, None] * phi
+            v0 = ea * self.w0[:, None] + (P.b * self.w1)[:, None] * phi
             v1 = ed * self.w1[:, None]
-            y += (self.M0 @ v0 + self.M1 @ v1).real
-        for N, lam_bar, W, Lf in self.groups:
-            K, p = N.shape[0], N.shape[1]
+            y += (P.M0 @ v0 + P.M1 @ v1).real
+        for (N, lam_bar, _, Lf), W in zip(P.groups, self.gw):
             E = _expm_stack(N[:, None, :, :] * t[None, :, None, None])        # (K, nt, p, p)
             v = np.einsum("ktij,kj->kti", E, W) * np.exp(np.multiply.outer(lam_bar, t))[:, :, None]
             y += np.einsum("rkp,ktp->rt", Lf, v).real
+
+
+class _Plan:
+    """Everything of a segment that does not depend on its input vector x (see
+    ``SegmentResponse``): the driver's and every mode's spectral form, the folded poles, and the
+    linear map x -> residues in real form, stored sparsely (``tgt``, ``src``, ``coef``: entry
+    ``tgt`` of [Re R, −Im R] gains coef·x[src]). Built once per key and cached (``_plan``)."""
+
+    def __init__(self, force_mode: bool, servo, W, omega: np.ndarray, zeta: np.ndarray, coupling: np.ndarray,
+                 driver_at_rest: bool, active: np.ndarray):
+        n = omega.shape[0]
+        rows = 3 + 2 * n
+        if W is None:
+            gen_A = np.zeros((0, 0))
+            gen_in = np.zeros(0)
+        else:
+            gen_A = np.array([[0.0, W], [-W, 0.0]])
+            gen_in = np.array([1.0, 0.0])               # γ_in − c (or F − c) = s
+        ng = gen_A.shape[0]
+        if force_mode:
+            G, u = gen_A, gen_in                        # F(τ) − c = u·x_G
+            Cg = np.zeros((0, ng))
+        else:
+            zc, wc = servo
+            N = ng + 2
+            G = np.zeros((N, N))
+            G[:ng, :ng] = gen_A
+            u = np.zeros(N)                             # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17)
+            u[:ng] = wc * wc * gen_in
+            u[ng] = -wc * wc
+            u[ng + 1] = -2.0 * zc * wc
+            G[ng, ng + 1] = 1.0
+            G[ng + 1] = u
+            Cg = np.zeros((3, N))
+            Cg[ROW_GAMMA, ng] = 1.0
+            Cg[ROW_GAMMA_DOT, ng + 1] = 1.0
+            Cg[ROW_GAMMA_DDOT] = u
+        nG = G.shape[0]
+        self.u, self.Cg, self.nG = u, Cg, nG
+        n_in = nG + 2 * n                               # x = [x_G, η0 (− static part), η̇0]
+        inG = np.arange(nG)
+        tol = CLUSTER_TOL
+        parts = []                                      # (rows, poles, coef (rows, poles, inputs), inputs)
+        blocks = []                                     # (rows, (λ̄, N, L_b, W_b over all n_in inputs))
+
+        def add_spectral(idx, sp, inp):
+            parts.append((idx, sp.lam, sp.L[:, :, None] * sp.W[None, :, :], inp))
+            for lb, Nc, Lc, Wc in sp.clusters:
+                Wf = np.zeros((Wc.shape[0], n_in), dtype=complex)
+                Wf[:, inp] = Wc
+                blocks.append((idx, (lb, Nc, Lc, Wf)))
+
+        lamG = np.zeros(0, dtype=complex)
+        LG = np.zeros((nG, 0), dtype=complex)
+        Wg = np.zeros((0, nG), dtype=complex)
+        g_clustered = False
+        if not driver_at_rest:
+            Ug, Zg, dg = _balanced_schur(G)
+            spG = _Spectral(Ug, Zg, dg, np.eye(nG))     # the driver's state: Σ V_j e^{λ_j τ} + blocks
+            lamG, LG, Wg = spG.lam, spG.L, spG.W
+            g_clustered = bool(spG.clusters)
+            if Cg.shape[0]:
+                add_spectral(np.arange(3), _Projected(spG, Cg), inG)
+        # mode poles μ± = −ζω ± ω√(ζ² − 1), without cancellation
+        om = omega
+        under = zeta < 1.0
+        root = np.sqrt(np.abs(zeta * zeta - 1.0))
+        mu_p = np.where(under, -zeta * om + 1j * om * root, -om / (zeta + root))
+        mu_m = np.where(under, -zeta * om - 1j * om * root, -om * (zeta + root))
+        mag = np.maximum(1.0, np.abs(mu_m))
+        forced = (coupling != 0.0) & (not driver_at_rest)
+        fast = active & (np.abs(mu_p - mu_m) > tol * mag)            # not a (nearly) double mode pole
+        if lamG.size:
+            near = np.abs(lamG[None, :] - mu_p[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
+            near |= np.abs(lamG[None, :] - mu_m[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
+            fast &= ~(forced & near.any(axis=1))
+        if g_clustered:                                  # the driver itself has a cluster block
+            fast &= ~forced
+        F = np.nonzero(fast)[0]
+        if F.size:
+            # Fast path (all poles well separated): particular part at the driver's poles, residue
+            # Γ_r(u·V_j)/((λ_j − μ+)(λ_j − μ−)), plus the free modes fitted to (η0, η̇0).
+            k = F.size
+            q = coupling[F, None] * (u @ LG)[None, :]
+            mp, mm = mu_p[F], mu_m[F]
+            dp = lamG[None, :] - mp[:, None]
+            dm_ = lamG[None, :] - mm[:, None]
+            den = dp * dm_
+            A = q / np.where(den == 0, 1.0, den)          # den = 0 only for unforced modes (q = 0)
+            rows_F = np.concatenate([3 + F, 3 + n + F])
+            if lamG.size:
+                parts.append((rows_F, lamG, np.vstack([A, A * lamG[None, :]])[:, :, None] * Wg[None, :, :], inG))
+            # c± from η(0) = η0, η̇(0) = η̇0: c+ = (e1 − μ−e0)/(μ+ − μ−), c− = (μ+e0 − e1)/(μ+ − μ−) with
+            # e0 = η0 − Σ_j P_j, e1 = η̇0 − Σ_j λ_j P_j; the driver's part of c± is ∓Σ_j q_j/(λ_j − μ±)
+            dmu = (mp - mm)[:, None]
+            cp = np.zeros((k, nG + 2 * k), dtype=complex)
+            cm = np.zeros_like(cp)
+            if lamG.size:
+                cp[:, :nG] = (-(q / np.where(dp == 0, 1.0, dp)) @ Wg) / dmu
+                cm[:, :nG] = ((q / np.where(dm_ == 0, 1.0, dm_)) @ Wg) / dmu
+            i = np.arange(k)
+            cp[i, nG + i] = -mm / dmu[:, 0]
+            cp[i, nG + k + i] = 1.0 / dmu[:, 0]
+            cm[i, nG + i] = mp / dmu[:, 0]
+            cm[i, nG + k + i] = -1.0 / dmu[:, 0]
+            T = np.zeros((2 * k, 2 * k, nG + 2 * k), dtype=complex)
+            T[i, i], T[i, k + i] = cp, cm
+            T[k + i, i], T[k + i, k + i] = cp * mp[:, None], cm * mm[:, None]
+            parts.append((rows_F, np.concatenate([mp, mm]), T, np.concatenate([inG, nG + F, nG + n + F])))
+        for r in np.nonzero(active & ~fast)[0]:
+            # General path (repeated or nearly repeated poles): the mode's own Schur form
+            w, z, g = om[r], zeta[r], coupling[r]
+            idx = np.array([3 + r, 3 + n + r])
+            inm = np.array([nG + r, nG + n + r])
+            dm = np.array([1.0, 2.0 ** round(math.log2(w))])
+            Mh = np.array([[0.0, dm[1]], [-w * w / dm[1], -2.0 * z * w]])
+            Tm, Zm = schur(Mh.astype(complex), output="complex", check_finite=False)
+            if not forced[r]:
+                add_spectral(idx, _Spectral(Tm, Zm, dm, np.eye(2)), inm)
+                continue
+            K = np.zeros((2, nG))
+            K[1] = g * u                                 # Γ_r γ̈ (Eq. 15) or φ_r F
+            Kh = (K / dm[:, None]) * dg[None, :]
+            U = np.zeros((2 + nG, 2 + nG), dtype=complex)
+            U[:2, :2] = Tm
+            U[:2, 2:] = Zm.conj().T @ Kh @ Zg
+            U[2:, 2:] = Ug
+            Zr = np.zeros_like(U)
+            Zr[:2, :2] = Zm
+            Zr[2:, 2:] = Zg
+            Cr = np.zeros((2, 2 + nG))
+            Cr[0, 0] = Cr[1, 1] = 1.0
+            add_spectral(idx, _Spectral(U, Zr, np.concatenate([dm, dg]), Cr), np.concatenate([inm, inG]))
+        # one column per distinct pole (driver poles are bitwise shared between the subsystems),
+        # conjugate pairs folded, then the real form [Re R, −Im R] as a sparse linear map of x
+        col = {}
+        lam: List[complex] = []
+        for _, pl, _, _ in parts:
+            for v in pl.tolist():
+                if v not in col:
+                    col[v] = len(lam)
+                    lam.append(v)
+        self.poles, fcol, fconj = _fold_map(np.array(lam, dtype=complex))
+        m = self.poles.shape[0]
+        tgt, srcs, coef = [], [], []
+        for idx, pl, C, inp in parts:
+            if not pl.size:
+                continue
+            cols = np.array([col[v] for v in pl.tolist()], dtype=int)
+            fc, sign = fcol[cols], np.where(fconj[cols], 1.0, -1.0)
+            base = idx[:, None, None] * (2 * m) + fc[None, :, None] + np.zeros(C.shape, dtype=int)
+            s = np.broadcast_to(inp[None, None, :], C.shape)
+            tgt += [base.ravel(), (base + m).ravel()]
+            srcs += [s.ravel(), s.ravel()]
+            coef += [C.real.ravel(), (C.imag * sign[None, :, None]).ravel()]
+        if tgt:
+            tgt, srcs, coef = np.concatenate(tgt), np.concatenate(srcs), np.concatenate(coef)
+            nz = coef != 0.0
+            self.tgt, self.src, self.coef = tgt[nz], srcs[nz], coef[nz]
+        else:
+            self.tgt = self.src = np.zeros(0, dtype=int)
+            self.coef = np.zeros(0)
+        self.rows, self.m = rows, m
+        self.a = self.poles.real.copy()
+        self.b = self.poles.imag.copy()
+        self.blocks = blocks
+        self.cluster_plan = _ClusterPlan(rows, blocks) if blocks else None
+        work = max(1, rows * 2 * m)
+        self.chunk = int(min(4096, max(64, 2 ** math.floor(math.log2(240_000 / work)))))
+
+    def residues(self, x: np.ndarray) -> np.ndarray:
+        """[Re R, −Im R] (rows, 2m) for input vector ``x``."""
+        RR = np.bincount(self.tgt, weights=self.coef * x[self.src], minlength=self.rows * 2 * self.m)
+        return RR.reshape(self.rows, 2 * self.m)
+
+
+class _Projected:
+    """A ``_Spectral`` seen through output rows C (the driver's state -> γ, γ̇, γ̈)."""
+
+    __slots__ = ("lam", "L", "W", "clusters")
+
+    def __init__(self, sp: _Spectral, C: np.ndarray):
+        self.lam, self.L, self.W = sp.lam, C @ sp.L, sp.W
+        self.clusters = [(lb, Nc, C @ Lc, Wc) for lb, Nc, Lc, Wc in sp.clusters]
+
+
+#: plans kept (least recently used dropped): a stream of commands with the same servo, command
+#: frequency (or constant command) and modes reuses one
+PLAN_CACHE_SIZE = 32
+_PLANS: "OrderedDict[tuple, _Plan]" = OrderedDict()
+
+
+def _plan(key: tuple, *args) -> _Plan:
+    plan = _PLANS.get(key)
+    if plan is None:
+        plan = _Plan(*args)
+        _PLANS[key] = plan
+        if len(_PLANS) > PLAN_CACHE_SIZE:
+            _PLANS.popitem(last=False)
+    else:
+        _PLANS.move_to_end(key)
+    return plan
+
+
+def model_key(omega: np.ndarray, zeta: np.ndarray, coupling: np.ndarray) -> tuple:
+    """The modes' part of a plan's cache key (exact bytes of ω_r, ζ_r and Γ_r or φ_r)."""
+    return (omega.tobytes(), zeta.tobytes(), coupling.tobytes())
 
 
 class SegmentResponse:
@@ -264,6 +498,12 @@ class SegmentResponse:
     Point force: pass ``generalised_force_coeff`` (φ_r at the loaded node); then the modes obey
     η_r'' + ... = φ_r F(τ) with F(τ) = command value [N], ``servo``/``gim`` are ignored and the
     γ rows are zero.
+
+    The initial state and the command's amplitude, phase and offset enter the solution linearly,
+    through the input vector x = [sine generator (a·sin φ, a·cos φ), γ0 − c, γ̇0, η0, η̇0]: the
+    x-independent part (``_Plan``: Schur forms, clusters, residue maps) is cached per (servo,
+    command frequency or constant, modes, which parts are at rest), so a segment costs the
+    projection of its x.
     """
 
     def __init__(self, servo: Optional[Servo], command: FlapCommand, gamma0: float = 0.0,
@@ -289,15 +529,27 @@ class SegmentResponse:
         self.coupling = coupling
         self.eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
         self.eta_dot0 = np.zeros(n) if eta_dot0 is None else _float_vector("eta_dot0", eta_dot0, n)
-        self.n_modes = n
-        self.n_rows = 3 + 2 * n
-        self.eta_rows = slice(3, 3 + n)
-        self.eta_dot_rows = slice(3 + n, 3 + 2 * n)
-        self._build()
+        self._setup(model_key(self.omega, self.zeta, coupling))
+
+    @classmethod
+    def _checked(cls, servo, command, gamma0, gamma_dot0, omega, zeta, gim, coupling, eta0, eta_dot0, force_mode,
+                 key) -> "SegmentResponse":
+        """Construction from already validated values (``Timeline``); ``key`` = ``model_key(...)``."""
+        self = cls.__new__(cls)
+        self.command, self.omega, self.zeta, self.force_mode = command, omega, zeta, force_mode
+        self.coupling = coupling
+        if force_mode:
+            self.servo, self.gim, self.gamma0, self.gamma_dot0 = None, None, 0.0, 0.0
+        else:
+            self.servo, self.gim, self.gamma0, self.gamma_dot0 = servo, gim, float(gamma0), float(gamma_dot0)
+        self.eta0, self.eta_dot0 = eta0, eta_dot0
+        self._setup(key)
+        return self
 
     # -- construction ------------------------------------------------------------------------
-    def _build(self) -> None:
-        """Spectral form per subsystem, sharing the driver's poles exactly.
+    def _setup(self, mkey) -> None:
+        """The input vector x, the exact equilibrium c and the initial output row; the cached plan;
+        the residues and cluster weights of this x.
 
         The command's constant part c is taken out exactly: the servo's equilibrium under c is
         γ = c (γ̈ = 0), a point force c deflects mode r statically by φ_r c/ω_r². The remaining
@@ -307,153 +559,51 @@ class SegmentResponse:
         sees bitwise the same driver poles, no mode's rows mix with another's, and the terms of
         equal poles are summed into one column. An unforced mode is a free oscillator; a system
         at rest contributes exactly nothing."""
-        n, cmd = self.n_modes, self.command
-        rows = self.n_rows
+        n, cmd = self.omega.shape[0], self.command
+        self.n_modes = n
+        rows = self.n_rows = 3 + 2 * n
+        self.eta_rows = slice(3, 3 + n)
+        self.eta_dot_rows = slice(3 + n, 3 + 2 * n)
         if cmd.is_constant:
-            c = cmd.constant_value
-            gen_A = np.zeros((0, 0))
-            gen_x0 = np.zeros(0)
-            gen_in = np.zeros(0)
+            c, W, gen_x0 = cmd.constant_value, None, []
         else:
-            c = cmd.offset
-            W = cmd.omega
-            gen_A = np.array([[0.0, W], [-W, 0.0]])
-            gen_x0 = np.array([cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)])
-            gen_in = np.array([1.0, 0.0])               # γ_in − c (or F − c) = s
-        ng = gen_A.shape[0]
+            c, W = cmd.offset, cmd.omega
+            gen_x0 = [cmd.amplitude * math.sin(cmd.phase), cmd.amplitude * math.cos(cmd.phase)]
         const = np.zeros(rows)                          # the exact equilibrium under c
-        eta0, eta_dot0 = self.eta0, self.eta_dot0
+        eta0 = self.eta0
         if self.force_mode:
-            G, xg0, u = gen_A, gen_x0, gen_in           # F(τ) − c = u·x_G
-            Cg = np.zeros((0, ng))
+            xg0 = np.array(gen_x0, dtype=float)
             const[self.eta_rows] = self.coupling * c / self.omega ** 2
             eta0 = eta0 - const[self.eta_rows]
+            servo = None
         else:
-            zc, wc = self.servo.zeta_c, self.servo.omega_c
-            N = ng + 2
-            G = np.zeros((N, N))
-            G[:ng, :ng] = gen_A
-            u = np.zeros(N)                             # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ (Eq. 17)
-            u[:ng] = wc * wc * gen_in
-            u[ng] = -wc * wc
-            u[ng + 1] = -2.0 * zc * wc
-            G[ng, ng + 1] = 1.0
-            G[ng + 1] = u
-            xg0 = np.concatenate([gen_x0, [self.gamma0 - c, self.gamma_dot0]])
-            Cg = np.zeros((3, N))
-            Cg[ROW_GAMMA, ng] = 1.0
-            Cg[ROW_GAMMA_DOT, ng + 1] = 1.0
-            Cg[ROW_GAMMA_DDOT] = u
+            xg0 = np.array(gen_x0 + [self.gamma0 - c, self.gamma_dot0])
             const[ROW_GAMMA] = c
+            servo = (self.servo.zeta_c, self.servo.omega_c)
+        driver_at_rest = not np.any(xg0 != 0.0)
+        forced = (self.coupling != 0.0) & (not driver_at_rest)
+        active = forced | (eta0 != 0.0) | (self.eta_dot0 != 0.0)
+        key = (self.force_mode, servo, W, mkey, driver_at_rest, active.tobytes())
+        plan = _plan(key, self.force_mode, servo, W, self.omega, self.zeta, self.coupling, driver_at_rest, active)
         y0 = const.copy()
-        y0[:Cg.shape[0]] += Cg @ xg0
+        y0[:plan.Cg.shape[0]] += plan.Cg @ xg0
         if not self.force_mode:
             y0[ROW_GAMMA] = self.gamma0
         y0[self.eta_rows] = self.eta0
         y0[self.eta_dot_rows] = self.eta_dot0
         self._y0 = y0
         self._const = const
-        driver_at_rest = not np.any(xg0 != 0.0)
-        tol = CLUSTER_TOL
-        nG = G.shape[0]
-        parts = []                                      # (rows, poles, residues, cluster blocks)
-        lamG = np.zeros(0, dtype=complex)
-        V = np.zeros((nG, 0), dtype=complex)
-        g_clustered = False
-        if not driver_at_rest:
-            Ug, Zg, dg = _balanced_schur(G)
-            spG = _Spectral(Ug, Zg, dg, np.eye(nG), xg0)  # the driver's state: Σ V_j e^{λ_j τ} + blocks
-            lamG, V = spG.lam, spG.R
-            g_clustered = bool(spG.clusters)
-            if Cg.shape[0]:
-                parts.append((np.arange(3), lamG, Cg @ V, [(lb, Nc, Cg @ Lc, wc_) for lb, Nc, Lc, wc_ in spG.clusters]))
-        # mode poles μ± = −ζω ± ω√(ζ² − 1), without cancellation
-        zeta, om = self.zeta, self.omega
-        under = zeta < 1.0
-        root = np.sqrt(np.abs(zeta * zeta - 1.0))
-        mu_p = np.where(under, -zeta * om + 1j * om * root, -om / (zeta + root))
-        mu_m = np.where(under, -zeta * om - 1j * om * root, -om * (zeta + root))
-        mag = np.maximum(1.0, np.abs(mu_m))
-        forced = (self.coupling != 0.0) & (not driver_at_rest)
-        active = forced | (eta0 != 0.0) | (eta_dot0 != 0.0)
-        fast = active & (np.abs(mu_p - mu_m) > tol * mag)            # not a (nearly) double mode pole
-        if lamG.size:
-            near = np.abs(lamG[None, :] - mu_p[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
-            near |= np.abs(lamG[None, :] - mu_m[:, None]) <= tol * np.maximum(mag[:, None], np.abs(lamG)[None, :])
-            fast &= ~(forced & near.any(axis=1))
-        if g_clustered:                                  # the driver itself has a cluster block
-            fast &= ~forced
-        F = np.nonzero(fast)[0]
-        if F.size:
-            # Fast path (all poles well separated): particular part at the driver's poles, residue
-            # Γ_r(u·V_j)/((λ_j − μ+)(λ_j − μ−)), plus the free modes fitted to (η0, η̇0).
-            q = self.coupling[F, None] * (u @ V)[None, :] if lamG.size else np.zeros((F.size, 0))
-            den = (lamG[None, :] - mu_p[F, None]) * (lamG[None, :] - mu_m[F, None])
-            P = q / np.where(den == 0, 1.0, den)          # den = 0 only for unforced modes (q = 0)
-            e0 = eta0[F] - P.sum(axis=1)
-            e1 = eta_dot0[F] - (P * lamG[None, :]).sum(axis=1)
-            mp, mm = mu_p[F], mu_m[F]
-            cp = (e1 - mm * e0) / (mp - mm)
-            cm = (mp * e0 - e1) / (mp - mm)
-            rows_F = np.concatenate([3 + F, 3 + n + F])
-            if lamG.size:
-                parts.append((rows_F, lamG, np.vstack([P, P * lamG[None, :]]), []))
-            k = F.size
-            Rm = np.zeros((2 * k, 2 * k), dtype=complex)
-            i = np.arange(k)
-            Rm[i, i], Rm[i, k + i] = cp, cm
-            Rm[k + i, i], Rm[k + i, k + i] = cp * mp, cm * mm
-            parts.append((rows_F, np.concatenate([mp, mm]), Rm, []))
-        for r in np.nonzero(active & ~fast)[0]:
-            # General path (repeated or nearly repeated poles): the mode's own Schur form
-            w, z, g = om[r], zeta[r], self.coupling[r]
-            xm0 = np.array([eta0[r], eta_dot0[r]])
-            idx = np.array([3 + r, 3 + n + r])
-            dm = np.array([1.0, 2.0 ** round(math.log2(w))])
-            Mh = np.array([[0.0, dm[1]], [-w * w / dm[1], -2.0 * z * w]])
-            Tm, Zm = schur(Mh.astype(complex), output="complex", check_finite=False)
-            if not forced[r]:
-                sp = _Spectral(Tm, Zm, dm, np.eye(2), xm0)
-                parts.append((idx, sp.lam, sp.R, sp.clusters))
-                continue
-            K = np.zeros((2, nG))
-            K[1] = g * u                                 # Γ_r γ̈ (Eq. 15) or φ_r F
-            Kh = (K / dm[:, None]) * dg[None, :]
-            U = np.zeros((2 + nG, 2 + nG), dtype=complex)
-            U[:2, :2] = Tm
-            U[:2, 2:] = Zm.conj().T @ Kh @ Zg
-            U[2:, 2:] = Ug
-            Zr = np.zeros_like(U)
-            Zr[:2, :2] = Zm
-            Zr[2:, 2:] = Zg
-            Cr = np.zeros((2, 2 + nG))
-            Cr[0, 0] = Cr[1, 1] = 1.0
-            sp = _Spectral(U, Zr, np.concatenate([dm, dg]), Cr, np.concatenate([xm0, xg0]))
-            parts.append((idx, sp.lam, sp.R, sp.clusters))
-        # one column per distinct pole (driver poles are bitwise shared between the subsystems)
-        col = {}
-        lam: List[complex] = []
-        for _, pl, _, _ in parts:
-            for v in pl.tolist():
-                if v not in col:
-                    col[v] = len(lam)
-                    lam.append(v)
-        R = np.zeros((rows, len(lam)), dtype=complex)
-        self._clusters = []
-        for idx, pl, Rp, cls in parts:
-            cols = np.array([col[v] for v in pl.tolist()], dtype=int)
-            if cols.size:
-                np.add.at(R, (idx[:, None], cols[None, :]), Rp)
-            for cl in cls:
-                self._clusters.append((idx, cl))
-        self._cluster_terms = _ClusterTerms(rows, self._clusters)
-        self.poles, self.residues = _fold_conjugates(np.array(lam, dtype=complex), R)
+        x = np.concatenate([xg0, eta0, self.eta_dot0])
+        RR = plan.residues(x)
+        m = plan.m
+        self.poles = plan.poles
+        self.residues = RR[:, :m] - 1j * RR[:, m:]
         # real form for many instants: Re(R e^{λτ}) = e^{aτ}(Re R cos bτ − Im R sin bτ)
-        self._a = self.poles.real.copy()
-        self._b = self.poles.imag.copy()
-        self._RR = np.ascontiguousarray(np.hstack([self.residues.real, -self.residues.imag]))
-        work = max(1, self._RR.shape[0] * self._RR.shape[1])
-        self._chunk = int(min(4096, max(64, 2 ** math.floor(math.log2(240_000 / work)))))
+        self._a, self._b, self._RR = plan.a, plan.b, RR
+        self._clusters = plan.blocks
+        self._cluster_terms = plan.cluster_plan.weights(x) if plan.blocks else None
+        self._chunk = plan.chunk
+
 
     # -- evaluation --------------------------------------------------------------------------
     def evaluate(self, tau) -> np.ndarray:

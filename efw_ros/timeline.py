@@ -13,7 +13,7 @@ from typing import List, Optional
 import numpy as np
 
 from .errors import InputError, require_finite
-from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, _float_vector
+from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, _float_vector, model_key
 from .servo import FlapCommand, Servo, require_command, require_servo
 
 NS = 1e-9
@@ -80,6 +80,8 @@ class Timeline:
             max_segments = int(max_segments)
         self.max_segments = max_segments
         self.n_modes = n
+        self._coupling = self.gim if self.force_coeff is None else self.force_coeff
+        self._mkey = model_key(self.omega, self.zeta, self._coupling)
         gamma0 = require_finite("gamma0", gamma0)
         cmd = FlapCommand.hold(gamma0) if initial_command is None else require_command("initial_command", initial_command)
         eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
@@ -96,8 +98,8 @@ class Timeline:
 
     # -- segments ----------------------------------------------------------------------------
     def _make(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
-        resp = SegmentResponse(servo, cmd, gamma0, gamma_dot0, self.omega, self.zeta, self.gim, eta0, eta_dot0,
-                               generalised_force_coeff=self.force_coeff)
+        resp = SegmentResponse._checked(servo, cmd, gamma0, gamma_dot0, self.omega, self.zeta, self.gim, self._coupling,
+                                        eta0, eta_dot0, self.force_coeff is not None, self._mkey)
         return Segment(t0_ns, cmd, resp.servo, resp.gamma0, resp.gamma_dot0, resp.eta0, resp.eta_dot0, resp)
 
     def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
@@ -120,10 +122,19 @@ class Timeline:
     def last(self) -> Segment:
         return self._segments[-1]
 
-    def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None) -> Segment:
+    @property
+    def start_ns(self) -> int:
+        """Start of the kept history (the oldest kept segment's t0)."""
+        return self._starts[0]
+
+    def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None, *,
+                gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None) -> Segment:
         """Start ``cmd`` at ``t_ns`` from the exact state there (``servo``: a new servo from then on,
-        default the current one). A time equal to the last start replaces that segment's command;
-        an earlier time raises InputError and leaves the timeline unchanged."""
+        default the current one). ``gamma0``/``gamma_dot0`` re-synchronise the servo state (γ, γ̇)
+        at ``t_ns`` with given values (e.g. a servo's published ones, after a missed segment); η, η̇
+        carry over exactly either way. A time equal to the last start replaces that segment's
+        command (from its initial state); an earlier time raises InputError and leaves the
+        timeline unchanged."""
         t_ns = _int_ns("t_ns", t_ns)
         cmd = require_command("command", cmd)
         last = self._segments[-1]
@@ -131,18 +142,33 @@ class Timeline:
             servo = last.servo
         elif self.force_coeff is None:
             servo = require_servo("servo", servo)
+        if self.force_coeff is not None and (gamma0 is not None or gamma_dot0 is not None):
+            raise InputError("gamma0", "a point-force timeline has no servo state")
+        if gamma0 is not None:
+            gamma0 = require_finite("gamma0", gamma0)
+        if gamma_dot0 is not None:
+            gamma_dot0 = require_finite("gamma_dot0", gamma_dot0)
         if t_ns < last.t0_ns:
             raise InputError("t_ns", f"{t_ns} is before the last command at {last.t0_ns} ns")
         if t_ns == last.t0_ns:
-            seg = self._make(t_ns, cmd, servo, last.gamma0, last.gamma_dot0, last.eta0, last.eta_dot0)
+            g, gd, eta, eta_dot = last.gamma0, last.gamma_dot0, last.eta0, last.eta_dot0
+        else:
+            g, gd, eta, eta_dot = last.response.state_at((t_ns - last.t0_ns) * NS)
+        if gamma0 is not None:
+            g = gamma0
+        if gamma_dot0 is not None:
+            gd = gamma_dot0
+        if t_ns == last.t0_ns:
+            seg = self._make(t_ns, cmd, servo, g, gd, eta, eta_dot)
             self._segments[-1] = seg
             return seg
-        g, gd, eta, eta_dot = last.response.state_at((t_ns - last.t0_ns) * NS)
         return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
 
     def truncate(self, t_ns: int) -> None:
         """Drop the segments that start after ``t_ns`` (e.g. after the clock jumped back); the
-        segment in force at ``t_ns`` then lasts until the next command."""
+        segment in force at ``t_ns`` then lasts until the next command, so ``state(t)`` for
+        t ≥ ``t_ns`` is the history's state. Before the kept history (``start_ns``) → InputError
+        (start a new Timeline)."""
         t_ns = _int_ns("t_ns", t_ns)
         if t_ns < self._starts[0]:
             raise InputError("t_ns", f"{t_ns} is before the kept history (from {self._starts[0]} ns); start a new Timeline")

@@ -326,3 +326,31 @@ def test_bad_tau():
     with pytest.raises(InputError) as exc:
         r.evaluate([0.0, math.nan])
     assert exc.value.field == "tau"
+
+
+# -- the cached plan (x-independent part) ------------------------------------------------------------
+@pytest.mark.parametrize("servo", [SERVO, Servo(1.0, 6.0)])
+def test_cached_plan_serves_new_amplitude_phase_offset_and_initial_state(servo):
+    """A second segment with the same servo, frequency and modes reuses the first one's plan (the
+    poles are the same object) and is as exact for its own amplitude, phase, offset and initial
+    state (vs DOP853); a hold reuses one plan for any angle."""
+    om = 2 * math.pi * PAPER_F
+    rng = np.random.default_rng(5)
+    tau = np.linspace(0, 1.5, 601)
+    first = None
+    for k in range(3):
+        cmd = FlapCommand.sine(rng.uniform(0.05, 0.4), 2.0, offset=rng.uniform(-0.3, 0.3), phase=rng.uniform(-3, 3))
+        kw = dict(gamma0=rng.normal(0, 0.2), gamma_dot0=rng.normal(0, 1), eta0=rng.normal(0, 1e-3, 10),
+                  eta_dot0=rng.normal(0, 1e-2, 10))
+        kw["eta0"][5] = kw["eta_dot0"][5] = 0.0               # Γ_6 = 0 at rest: exactly zero
+        r = SegmentResponse(servo, cmd, kw["gamma0"], kw["gamma_dot0"], om, 0.07, PAPER_GIM, kw["eta0"], kw["eta_dot0"])
+        first = first or r
+        assert r.poles is first.poles
+        y = r.evaluate(tau)
+        check(y, reference(servo, cmd, om, 0.07, PAPER_GIM, tau, **kw))
+        assert np.all(y[3 + 5] == 0) and np.all(y[3 + 10 + 5] == 0)
+    holds = [SegmentResponse(servo, FlapCommand.hold(a), 0.1, -0.2, om, 0.07, PAPER_GIM, np.full(10, 1e-4), np.zeros(10))
+             for a in (0.3, -0.2)]
+    assert holds[0].poles is holds[1].poles
+    check(holds[1].evaluate(tau), reference(servo, FlapCommand.hold(-0.2), om, 0.07, PAPER_GIM, tau, gamma0=0.1,
+                                            gamma_dot0=-0.2, eta0=np.full(10, 1e-4), eta_dot0=np.zeros(10)))

@@ -235,6 +235,86 @@ def test_truncate_for_clock_jump_back():
         tl.truncate(-1)
 
 
+def test_truncate_keeps_the_history_state_and_continues_the_segment_in_force():
+    """After truncate(t) the state at t and later is the history's (the segment in force at t
+    continued), bitwise; a new command then starts from that state."""
+    tl = paper_timeline(max_segments=3)
+    tl.command(6_000_000_000, FlapCommand.sine(0.2, 3.0))
+    tl.command(7_000_000_000, FlapCommand.hold(0.0))
+    assert tl.start_ns == T_GLIDE
+    t = (5_500_000_000, 6_500_000_000, 9_000_000_000)
+    before = [tl.state(x) for x in t]
+    tl.truncate(6_500_000_000)
+    after = [tl.state(x) for x in t]
+    ref = paper_timeline()
+    ref.command(6_000_000_000, FlapCommand.sine(0.2, 3.0))
+    for i, x in enumerate(t):
+        expected = before[i] if i < 2 else ref.state(x)      # 9 s: the sine continued, not the hold at 7 s
+        assert after[i].gamma == expected.gamma and np.array_equal(after[i].eta, expected.eta)
+        assert np.array_equal(after[i].eta_dot, expected.eta_dot)
+    assert before[2].gamma != after[2].gamma
+    seg = tl.command(6_600_000_000, HOLD)
+    s = ref.state(6_600_000_000)
+    assert seg.gamma0 == s.gamma and np.array_equal(seg.eta0, s.eta)
+    with pytest.raises(InputError) as exc:
+        tl.truncate(T_GLIDE - 1)
+    assert exc.value.field == "t_ns"
+
+
+def test_command_resynchronises_the_servo_state_and_carries_the_modes_over():
+    """command(..., gamma0=, gamma_dot0=): the new segment starts from the given servo state with
+    the modal state reached at t0 (a segment missed upstream): vs integration with the servo state
+    replaced at t0."""
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, initial_command=SINE)
+    t1 = 700_000_000
+    seg = tl.command(t1, HOLD, gamma0=0.2, gamma_dot0=-1.0)
+    assert (seg.gamma0, seg.gamma_dot0) == (0.2, -1.0)
+    t_a = np.linspace(0, t1, 141).round().astype(np.int64)
+    ref1, x = integrate_segment(lambda t: SINE.angle(t), 0.0, t1 * 1e-9, np.zeros(22), t_a * 1e-9)
+    x = x.copy()
+    x[:2] = 0.2, -1.0
+    t_b = np.linspace(t1, 2_000_000_000, 261).round().astype(np.int64)
+    ref2, _ = integrate_segment(lambda t: HOLD.offset, t1 * 1e-9, 2.0, x, t_b * 1e-9)
+    mine = tl.evaluate(np.concatenate([t_a[:-1], t_b]))[0]
+    ref = np.hstack([ref1[:, :-1], ref2])
+    ok = np.abs(ref).max(axis=1) > 0
+    err = np.abs(mine - ref).max(axis=1)[ok] / np.abs(ref).max(axis=1)[ok]
+    assert err.max() <= 1e-9, err
+    # at an equal time: the replaced segment's modal state, the given servo state
+    seg2 = tl.command(t1, SINE, gamma0=0.1)
+    assert (seg2.gamma0, seg2.gamma_dot0) == (0.1, -1.0) and np.array_equal(seg2.eta0, seg.eta0)
+    with pytest.raises(InputError) as exc:
+        tl.command(t1 + 1, HOLD, gamma0=math.nan)
+    assert exc.value.field == "gamma0" and len(tl.segments) == 2
+
+
+def test_streaming_commands_at_1khz_vs_chained_integration():
+    """300 commands 1 ms apart (holds at random angles and 2 Hz sines of random amplitude, phase,
+    offset: the cached-plan path) from rest: every segment chained exactly (DOP853 per segment)."""
+    rng = np.random.default_rng(3)
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, max_segments=400)
+    x = np.zeros(22)
+    prev = FlapCommand.hold(0.0)
+    mine, refs = [], []
+    for k in range(1, 301):
+        t0 = k * 1_000_000
+        t_ns = np.array([t0 - 1_000_000, t0 - 500_000, t0])
+        ref, x = integrate_segment(lambda t, c=prev, a=t0 - 1_000_000: c.angle(t - a * 1e-9), (t0 - 1_000_000) * 1e-9,
+                                   t0 * 1e-9, x, t_ns * 1e-9)
+        mine.append(tl.evaluate(t_ns[:2])[0])
+        refs.append(ref[:, :2])
+        prev = (FlapCommand.hold(float(rng.uniform(-0.5, 0.5))) if k % 2 else
+                FlapCommand.sine(float(rng.uniform(0, 0.4)), 2.0, offset=float(rng.uniform(-0.3, 0.3)),
+                                 phase=float(rng.uniform(-3, 3))))
+        tl.command(t0, prev)
+    assert len(tl.segments) == 301
+    mine, refs = np.hstack(mine), np.hstack(refs)
+    ok = np.abs(refs).max(axis=1) > 0
+    err = np.abs(mine - refs).max(axis=1)[ok] / np.abs(refs).max(axis=1)[ok]
+    assert err.max() <= 1e-9, err
+    assert np.all(mine[~ok] == 0)                                    # mode 6 (Γ = 0) exactly at rest
+
+
 def test_from_model_and_point_force_timeline():
     model = ModalModel(omega=OMEGA[:3], gim=GIM[:3], zeta=0.07)
     tl = Timeline.from_model(model, SERVO, initial_command=SINE)

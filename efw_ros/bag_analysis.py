@@ -26,17 +26,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import InputError
+from .topics import EFW_TOPICS
 
 NS = 1e-9
-TOPICS = ("joint_states", "servo/segment", "wing/points", "wing/modal_state", "flap_angle_cmd", "flap_sine_cmd")
-TYPES = {
-    "joint_states": "sensor_msgs/msg/JointState",
-    "servo/segment": "std_msgs/msg/Float64MultiArray",
-    "wing/points": "sensor_msgs/msg/PointCloud2",
-    "wing/modal_state": "sensor_msgs/msg/JointState",
-    "flap_angle_cmd": "std_msgs/msg/Float64",
-    "flap_sine_cmd": "std_msgs/msg/Float64MultiArray",
-}
 GAMMA_TOL = 1e-9      # rad: segment continuity, as wing_node
 GAMMA_DOT_TOL = 1e-7  # rad/s
 MAX_GIF_FRAMES = 100
@@ -110,16 +102,16 @@ def read_bag(path) -> Recording:
         for c in conns:
             counts[c.topic] += int(c.msgcount)
         found = {}
-        for efw in TOPICS:
+        for efw in EFW_TOPICS:
             t = _find_topic(names, efw)
             if t is None:
                 continue
             types = {c.msgtype for c in conns if c.topic == t}
-            if types != {TYPES[efw]}:
-                raise InputError("bag", f"topic {t} has type {sorted(types)}, expected {TYPES[efw]}")
+            if types != {EFW_TOPICS[efw]}:
+                raise InputError("bag", f"topic {t} has type {sorted(types)}, expected {EFW_TOPICS[efw]}")
             found[efw] = t
         if not found:
-            raise InputError("bag", f"{p} holds none of the efw_ros topics {list(TOPICS)} (topics: {names})")
+            raise InputError("bag", f"{p} holds none of the efw_ros topics {list(EFW_TOPICS)} (topics: {names})")
         storage = "mcap" if any(f.suffix == ".mcap" for f in p.iterdir()) else "sqlite3"
         rec = Recording(path=p, storage=storage, counts=counts, topic_names=found,
                         bag_start_ns=int(reader.start_time), bag_end_ns=int(reader.end_time))
@@ -418,8 +410,8 @@ def key_numbers(t_ns: np.ndarray, w: np.ndarray, nodes: Dict[str, int], t_ref_ns
 
 # -- figures -----------------------------------------------------------------------------------
 def _plt():
-    from .plotting import _pyplot
-    return _pyplot()
+    from .plotting import pyplot
+    return pyplot()
 
 
 def commanded_angle(segments: Sequence, t_ns: np.ndarray) -> np.ndarray:

@@ -6,12 +6,12 @@ and the servo does not depend on the modes, so η_r is the same whatever the num
 one exact timeline with n modes gives all the truncations as partial sums over r.
 
 ``scenario`` is anything with ``.timeline(model) -> efw_ros.timeline.Timeline`` (e.g. a
-``efw_ros.scenario.Scenario``); ``None`` is the paper's case study (Table 3): γ_max = 30°, 1 Hz
-sine from rest, hold γ_glide = 5° from 4.2 s, servo ζ_c = 0.5, ω_c = 6 rad/s.
+``efw_ros.scenario.Scenario``); ``None`` is the paper's case study, ``config/scenario_paper.yaml``
+(Table 3): γ_max = 30°, 1 Hz sine from rest, hold γ_glide = 5° from 4.2 s, servo ζ_c = 0.5,
+ω_c = 6 rad/s.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -19,27 +19,10 @@ from typing import Optional
 import numpy as np
 
 from .errors import InputError, require_finite
-from .servo import FlapCommand, Servo
-from .timeline import Timeline
+from .scenario import load_scenario
+from .wing_config import installed_config
 
 NS_PER_S = 1_000_000_000
-
-
-class PaperScenario:
-    """The paper's case study (Section 5.1, Table 3) as a timeline factory."""
-
-    def __init__(self, gamma_max=math.radians(30.0), frequency_hz=1.0, t_glide=4.2,
-                 gamma_glide=math.radians(5.0), zeta_c=0.5, omega_c=6.0):
-        self.servo = Servo(zeta_c, omega_c)
-        self.sine = FlapCommand.sine(gamma_max, frequency_hz)
-        self.glide = FlapCommand.hold(gamma_glide)
-        self.t_glide_ns = int(round(require_finite("t_glide", t_glide, nonnegative=True) * NS_PER_S))
-
-    def timeline(self, model) -> Timeline:
-        tl = Timeline.from_model(model, self.servo)
-        tl.command(0, self.sine)
-        tl.command(self.t_glide_ns, self.glide)
-        return tl
 
 
 @dataclass(frozen=True)
@@ -62,7 +45,7 @@ class ModeConvergence:
 def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Optional[int] = None,
                      t_end: float = 10.0, dt: float = 1e-3) -> ModeConvergence:
     """Displacement history of ``node`` (default: the node of largest max_t|z^E| with n_max modes)
-    over ``scenario`` (default ``PaperScenario()``) from 0 to ``t_end`` [s] every ``dt`` [s], with
+    over ``scenario`` (default the paper's, ``config/scenario_paper.yaml``) from 0 to ``t_end`` [s] every ``dt`` [s], with
     1..n_max modes (default all of the model's modes)."""
     if model.shapes is None or model.nodes is None:
         raise InputError("modal_model", f"a {model.source!r} model has no mode shapes")
@@ -73,7 +56,8 @@ def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Op
     dt = require_finite("dt", dt, positive=True)
     if node is not None and not (isinstance(node, (int, np.integer)) and 0 <= node < model.n_nodes):
         raise InputError("node", f"must be a node index in 0..{model.n_nodes - 1}, got {node!r}")
-    scenario = PaperScenario() if scenario is None else scenario
+    if scenario is None:
+        scenario = load_scenario(installed_config("scenario_paper.yaml"))
     sub = model.truncated(n)
     step = max(1, int(round(dt * NS_PER_S)))
     t_ns = np.arange(0, int(round(t_end * NS_PER_S)) + 1, step, dtype=np.int64)
@@ -98,9 +82,9 @@ def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Op
 def plot_mode_convergence(result: ModeConvergence, path) -> Path:
     """Two panels: z^E(t) at the node with 1, 2, 3 and all modes; max|z^E| and its relative
     difference to all modes against the mode count (cf. the paper's Fig. 11)."""
-    from .plotting import _pyplot
+    from .plotting import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     n = result.z.shape[0]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
     for k in sorted({0, 1, 2, n - 1} & set(range(n))):

@@ -22,3 +22,45 @@ def require_finite(field: str, value, *, positive: bool = False, nonnegative: bo
     if nonnegative and not v >= 0:
         raise InputError(field, f"must be >= 0, got {v}")
     return v
+
+
+def require_array(field: str, value, n=None, *, vector: bool = True, broadcast: bool = False,
+                  positive: bool = False, nonnegative: bool = False):
+    """``value`` as a float ndarray, or raise InputError naming ``field``.
+
+    ``vector``: must be 1-D (of length ``n`` if given; with ``broadcast`` a scalar becomes ``n``
+    copies). Otherwise any shape. All entries finite, and > 0 / >= 0 if asked."""
+    import numpy as np
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, f"expected numbers, got {value!r}") from None
+    if vector:
+        if a.ndim == 0 and broadcast and n is not None:
+            a = np.full(n, float(a))
+        if a.ndim != 1:
+            raise InputError(field, f"expected a 1-D array, got shape {a.shape}")
+        if n is not None and a.shape[0] != n:
+            raise InputError(field, f"expected {n} values (one per mode), got {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(field, "must be finite")
+    if positive and not np.all(a > 0):
+        raise InputError(field, "must be > 0")
+    if nonnegative and not np.all(a >= 0):
+        raise InputError(field, "must be >= 0")
+    return a
+
+
+def load_yaml(path, field: str):
+    """Parse the YAML file ``path``; a missing file or malformed YAML raises InputError naming
+    ``field``."""
+    from pathlib import Path
+
+    import yaml
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(field, f"no such file: {p}")
+    try:
+        return yaml.safe_load(p.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise InputError(field, f"malformed YAML in {p}: {exc}".replace("\n", " ")) from None

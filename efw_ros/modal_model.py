@@ -37,25 +37,11 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import InputError, require_finite
+from .errors import InputError, load_yaml, require_array, require_finite
 
 FORMAT_VERSION = 1
 KIND = "efw_ros.modal_model"
 SOURCES = ("fem", "table", "calculix")
-
-
-def _vector(field: str, value, n: Optional[int] = None) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field, f"expected an array of numbers, got {value!r}") from None
-    if a.ndim != 1:
-        raise InputError(field, f"expected a 1-D array, got shape {a.shape}")
-    if n is not None and a.shape[0] != n:
-        raise InputError(field, f"expected {n} values (one per mode), got {a.shape[0]}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(field, "must be finite")
-    return a
 
 
 def _frozen(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
@@ -81,15 +67,15 @@ class ModalModel:
     grid: Optional[Tuple[int, int]] = None
 
     def __post_init__(self):
-        omega = _vector("omega", self.omega)
+        omega = require_array("omega", self.omega)
         n = omega.shape[0]
         if n < 1:
             raise InputError("omega", "needs at least one mode")
         if not np.all(omega > 0):
             raise InputError("omega", "natural frequencies must be > 0")
-        gim = _vector("gim", self.gim, n)
+        gim = require_array("gim", self.gim, n)
         z = np.array(self.zeta, dtype=float) if np.ndim(self.zeta) else np.full(n, float(self.zeta))
-        zeta = _vector("zeta", z, n)
+        zeta = require_array("zeta", z, n)
         if not np.all((zeta >= 0) & (zeta < 1)):
             raise InputError("zeta", "modal damping ratios must be in [0, 1)")
         nodes = None
@@ -243,11 +229,7 @@ class ModalModel:
 def _load_tables(path: Path) -> ModalModel:
     """Modal tables from YAML: frequencies_hz, gim_kg_m, damping (one value or one per mode),
     optionally total_mass_kg and inertia_hinge_kg_m2. No mode shapes."""
-    import yaml
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise InputError("modal_tables", f"malformed YAML in {path}: {exc}".replace("\n", " ")) from None
+    data = load_yaml(path, "modal_tables")
     if not isinstance(data, dict):
         raise InputError("modal_tables", f"expected a mapping in {path}")
     allowed = {"frequencies_hz", "gim_kg_m", "damping", "total_mass_kg", "inertia_hinge_kg_m2"}
@@ -259,12 +241,12 @@ def _load_tables(path: Path) -> ModalModel:
             raise InputError(key, f"missing from {path}")
         if not isinstance(data[key], list):
             raise InputError(key, f"expected a list of numbers, got {data[key]!r}")
-    f = _vector("frequencies_hz", data["frequencies_hz"])
+    f = require_array("frequencies_hz", data["frequencies_hz"])
     if not np.all(f > 0):
         raise InputError("frequencies_hz", "must be > 0")
-    gim = _vector("gim_kg_m", data["gim_kg_m"], f.shape[0])
+    gim = require_array("gim_kg_m", data["gim_kg_m"], f.shape[0])
     d = data.get("damping", 0.0)
-    zeta = _vector("damping", d if isinstance(d, list) else [d] * f.shape[0], f.shape[0])
+    zeta = require_array("damping", d if isinstance(d, list) else [d] * f.shape[0], f.shape[0])
     if not np.all((zeta >= 0) & (zeta < 1)):
         raise InputError("damping", "modal damping ratios must be in [0, 1)")
     tm = require_finite("total_mass_kg", data["total_mass_kg"], positive=True) if "total_mass_kg" in data else math.nan

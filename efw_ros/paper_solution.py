@@ -362,10 +362,10 @@ def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
     or a modal model to compute one with the Table 3 scenario). Returns the PNG path."""
     from pathlib import Path
 
-    from .plotting import _pyplot
+    from .plotting import pyplot
 
     res = model_or_result if isinstance(model_or_result, GlideRestart) else glide_restart(model_or_result)
-    plt = _pyplot()
+    plt = pyplot()
     t = res.t
     sel = (t >= window[0]) & (t <= window[1])
     styles = {"table4": dict(color="C3", ls="--", label="paper: servo restarted from rest, Δγ = γ_glide (Table 4)"),

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import InputError
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -24,7 +24,7 @@ def plot_mode_shapes(model, path, n_modes: int = 6) -> Path:
     n = min(int(n_modes), model.n_modes)
     if n < 1:
         raise InputError("n_modes", f"must be >= 1, got {n_modes!r}")
-    plt = _pyplot()
+    plt = pyplot()
     cols = min(n, 3)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 4.2 * rows), squeeze=False)

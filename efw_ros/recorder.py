@@ -19,16 +19,7 @@ from typing import Dict, Iterable, List, Optional, Sequence
 
 from .errors import InputError
 
-# efw_ros topics and their message types (what `efw record` records when no topic is given)
-EFW_TOPICS: Dict[str, str] = {
-    "joint_states": "sensor_msgs/msg/JointState",
-    "servo/segment": "std_msgs/msg/Float64MultiArray",
-    "wing/points": "sensor_msgs/msg/PointCloud2",
-    "wing/modal_state": "sensor_msgs/msg/JointState",
-    "flap_angle_cmd": "std_msgs/msg/Float64",
-    "flap_sine_cmd": "std_msgs/msg/Float64MultiArray",
-}
-TRANSIENT_LOCAL_TOPICS = ("servo/segment",)
+from .topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
 

@@ -17,12 +17,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Optional, Tuple
 
-import yaml
-
-from .errors import InputError, require_finite
+from .errors import InputError, load_yaml, require_finite
 from .servo import FlapCommand, Servo
 
 NS_PER_S = 1_000_000_000
@@ -165,11 +162,4 @@ def scenario_from_dict(data) -> Scenario:
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError("scenario", f"no such file: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise InputError("scenario", f"malformed YAML in {p}: {exc}".replace("\n", " ")) from None
-    return scenario_from_dict(data)
+    return scenario_from_dict(load_yaml(path, "scenario"))

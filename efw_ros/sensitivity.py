@@ -21,44 +21,30 @@ from typing import List
 
 import numpy as np
 
-from .errors import InputError
-
-
-def _array(field: str, value, *, positive: bool = False, nonnegative: bool = False) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field, f"expected a number or an array of numbers, got {value!r}") from None
-    if not np.all(np.isfinite(a)):
-        raise InputError(field, "must be finite")
-    if positive and not np.all(a > 0):
-        raise InputError(field, "must be > 0")
-    if nonnegative and not np.all(a >= 0):
-        raise InputError(field, "must be >= 0")
-    return a
+from .errors import InputError, require_array
 
 
 def servo_gain(omega, omega_c, zeta_c) -> np.ndarray:
     """G(iω) of the servo, Eq. 17 (complex, broadcast)."""
-    w = _array("omega", omega, nonnegative=True)
-    wc = _array("omega_c", omega_c, positive=True)
-    zc = _array("zeta_c", zeta_c, nonnegative=True)
+    w = require_array("omega", omega, vector=False, nonnegative=True)
+    wc = require_array("omega_c", omega_c, vector=False, positive=True)
+    zc = require_array("zeta_c", zeta_c, vector=False, nonnegative=True)
     return wc ** 2 / (wc ** 2 - w ** 2 + 2j * zc * wc * w)
 
 
 def mode_gain(omega, omega_r, zeta_r) -> np.ndarray:
     """H_r(iω) = 1/(ω_r² − ω² + 2iζ_rω_rω) of Eq. 9 (complex, broadcast)."""
-    w = _array("omega", omega, nonnegative=True)
-    wr = _array("omega_r", omega_r, positive=True)
-    zr = _array("zeta_r", zeta_r, nonnegative=True)
+    w = require_array("omega", omega, vector=False, nonnegative=True)
+    wr = require_array("omega_r", omega_r, vector=False, positive=True)
+    zr = require_array("zeta_r", zeta_r, vector=False, nonnegative=True)
     return 1.0 / (wr ** 2 - w ** 2 + 2j * zr * wr * w)
 
 
 def steady_response(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:
     """Complex steady modal amplitude Γ_r(−ω_f²)G(iω_f)H_r(iω_f)γ_max: η_r = Im(value·e^{iω_f t})."""
-    wf = _array("omega_f", omega_f, positive=True)
-    g = _array("gim", gim)
-    gmax = _array("gamma_max", gamma_max)
+    wf = require_array("omega_f", omega_f, vector=False, positive=True)
+    g = require_array("gim", gim, vector=False)
+    gmax = require_array("gamma_max", gamma_max, vector=False)
     with np.errstate(divide="ignore", invalid="ignore"):
         return g * (-wf ** 2) * servo_gain(wf, omega_c, zeta_c) * mode_gain(wf, omega_r, zeta_r) * gmax
 
@@ -66,20 +52,22 @@ def steady_response(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_ma
 def steady_amplitude(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:
     """|A1| of Eq. 43: the steady amplitude of η_r for γ_in = γ_max sin(ω_f t) (broadcast; inf at
     an undamped resonance)."""
-    wf = _array("omega_f", omega_f, positive=True)
-    wr = _array("omega_r", omega_r, positive=True)
-    wc = _array("omega_c", omega_c, positive=True)
-    zr = _array("zeta_r", zeta_r, nonnegative=True)
-    zc = _array("zeta_c", zeta_c, nonnegative=True)
-    num = np.abs(_array("gim", gim) * _array("gamma_max", gamma_max)) * wf ** 2 * wc ** 2
+    wf = require_array("omega_f", omega_f, vector=False, positive=True)
+    wr = require_array("omega_r", omega_r, vector=False, positive=True)
+    wc = require_array("omega_c", omega_c, vector=False, positive=True)
+    zr = require_array("zeta_r", zeta_r, vector=False, nonnegative=True)
+    zc = require_array("zeta_c", zeta_c, vector=False, nonnegative=True)
+    g = require_array("gim", gim, vector=False)
+    gmax = require_array("gamma_max", gamma_max, vector=False)
+    num = np.abs(g * gmax) * wf ** 2 * wc ** 2
     with np.errstate(divide="ignore"):
         return num / (np.hypot(wc ** 2 - wf ** 2, 2 * zc * wc * wf) * np.hypot(wr ** 2 - wf ** 2, 2 * zr * wr * wf))
 
 
 def amplitude_map(sffr, safr, zeta_r, zeta_c=0.5) -> np.ndarray:
     """|A1|/(|Γ_r|γ_max) on the grid SFFR = ω_f/ω_r (columns) × SAFR = ω_r/ω_c (rows), Fig. 2."""
-    q = _array("sffr", sffr, positive=True)
-    rho = _array("safr", safr, positive=True)
+    q = require_array("sffr", sffr, vector=False, positive=True)
+    rho = require_array("safr", safr, vector=False, positive=True)
     qq, rr = np.meshgrid(q, rho)
     return steady_amplitude(qq * rr, rr, 1.0, zeta_r, zeta_c)
 
@@ -94,9 +82,9 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     (|A1| at ω_f = ω_r = ω_c over ζ_r) into ``out_dir``; returns the two PNG paths."""
     from matplotlib.colors import LogNorm
 
-    from .plotting import _pyplot
+    from .plotting import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     q = np.linspace(0.02, 2.0, 397)

@@ -134,8 +134,8 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
 
 def plot_point_force_check(check: PointForceCheck, path):
     """Fig. 8: closed form against the full-order transient at point c."""
-    from .plotting import _pyplot
-    plt = _pyplot()
+    from .plotting import pyplot
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
     ax.plot(check.t, 1e3 * check.w_full_order, "k-", lw=2.0, label=f"full-order FE transient ({check.n_dof} DOF)")
     ax.plot(check.t, 1e3 * check.w_closed_form, "r--", lw=1.4, label=f"closed form, {check.n_modes} modes")

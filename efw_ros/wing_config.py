@@ -27,9 +27,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence, Tuple
 
-import yaml
-
-from .errors import InputError, require_finite
+from .errors import InputError, load_yaml, require_finite
 
 
 @dataclass(frozen=True)
@@ -207,14 +205,7 @@ def from_dict(data: dict) -> WingConfig:
 
 def load_wing_config(path) -> WingConfig:
     """Read and validate a wing YAML file."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError("wing_config", f"no such file: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise InputError("wing_config", f"malformed YAML in {p}: {exc}".replace("\n", " ")) from None
-    return from_dict(data)
+    return from_dict(load_yaml(path, "wing_config"))
 
 
 def installed_config(name: str) -> Path:

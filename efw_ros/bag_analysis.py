@@ -526,25 +526,46 @@ def first_cycle_indices(rec: Recording, segments, n: int = 9) -> Tuple[np.ndarra
 
 
 def plot_first_cycle(rec: Recording, segments, model, t_ref_ns: int, path) -> Path:
-    """Fig. 12: the recorded wing at nine instants of the first cycle, coloured by w."""
+    """Fig. 12 (and the rear view of Fig. 6): the recorded wing at nine instants of the first
+    cycle, seen from behind (span to the right, z up, REP 103 frame of the clouds): the leading
+    and trailing edges as recorded, and the rigid wing at the servo's γ (Eq. 62 with z^E = 0)."""
+    from .kinematics import deformed_positions
     plt = _plt()
-    from matplotlib import cm
     idx, period = first_cycle_indices(rec, segments)
-    shape = _grid_shape(model)
-    wmax = max(float(np.max(np.abs(rec.points[idx, :, 3]))), 1e-12)
-    cmap = plt.get_cmap("coolwarm")
-    lim = _limits(rec.points[idx])
-    fig = plt.figure(figsize=(9.0, 7.6), dpi=72)
-    fig.subplots_adjust(left=0.0, right=0.86, bottom=0.0, top=0.93, wspace=0.0, hspace=0.05)
-    for n, k in enumerate(idx):
-        ax = fig.add_subplot(3, 3, n + 1, projection="3d")
-        _draw_wing(ax, rec.points[k], shape, wmax, cmap, lim)
-        ax.set_title(f"t = {(rec.points_t_ns[k] - t_ref_ns) * NS:.3f} s", fontsize=9, pad=0)
-    sm = cm.ScalarMappable(cmap=cmap)
-    sm.set_clim(-1e3 * wmax, 1e3 * wmax)
-    fig.colorbar(sm, cax=fig.add_axes([0.88, 0.25, 0.02, 0.5]), label="elastic displacement w [mm]")
+    nsp, nch = _grid_shape(model)
+    le = np.arange(nsp) * nch                      # node order: k = j·(n_chord+1) + i
+    te = le + nch - 1
+    pts = rec.points[idx, :, :3].astype(float)
+    span_out, z = -pts[:, :, 1], pts[:, :, 2]      # right wing: out along −y
+    zlim = max(float(np.max(np.abs(z))), 1e-3) * 1.1
+    smax = max(float(np.max(span_out)), 1e-3) * 1.04
+    fig, axes = plt.subplots(3, 3, figsize=(10.0, 2.2 + 2.0 * 3 * (2 * zlim) / (smax + 0.02)), dpi=72,
+                             sharex=True, sharey=True)
+    for n, (ax, k) in enumerate(zip(axes.ravel(), idx)):
+        t_ns = int(rec.points_t_ns[k])
+        if rec.joint_t_ns.size:
+            gamma = float(np.interp(t_ns, rec.joint_t_ns, rec.gamma))
+            rigid = deformed_positions(model.nodes[le], np.zeros(le.size), gamma, frame="rep103")
+            ax.plot(-rigid[:, 1], rigid[:, 2], color="0.6", ls="--", lw=1.2, label="rigid wing at γ")
+            ax.set_title(f"t = {(t_ns - t_ref_ns) * NS:.3f} s, γ = {np.degrees(gamma):+.1f}°", fontsize=9)
+        else:
+            ax.set_title(f"t = {(t_ns - t_ref_ns) * NS:.3f} s", fontsize=9)
+        ax.plot(span_out[n, le], z[n, le], color="tab:blue", lw=1.6, label="leading edge")
+        ax.plot(span_out[n, te], z[n, te], color="tab:red", lw=1.6, label="trailing edge")
+        ax.plot([0.0], [0.0], "ko", ms=3)
+        ax.set_xlim(-0.02, smax)
+        ax.set_ylim(-zlim, zlim)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("span out (−y) [m]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("z [m]")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
     frame = rec.points_frame or "wing frame"
-    fig.suptitle(f"Wing over the first cycle ({period:.2f} s), positions in {frame}, cf. Fig. 12", fontsize=10)
+    fig.suptitle(f"Rear view of the wing over the first cycle ({period:.2f} s), {frame} (REP 103), cf. Fig. 6 and 12",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(path)
     plt.close(fig)
     return Path(path)

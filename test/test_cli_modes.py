@@ -57,3 +57,34 @@ def test_bad_input_exits_2_with_one_line(root, tmp_path, args, text):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("efw modes: error:") and text in lines[0]
     assert r.stdout == ""
+
+
+def test_model_file_listing(root, tmp_path):
+    """--model lists a modal model file: the paper's tables as typed from Table 1/2, and an .npz
+    written by --out reads back with the same numbers and node count."""
+    r = efw(root, "--model", "config/paper_modes.yaml", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    np.testing.assert_allclose(d["frequencies_hz"], [2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
+    np.testing.assert_allclose(d["gim_kg_m"], [0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0, 0.0007, 0.0027,
+                                               -0.0011, -0.0032])
+    assert d["source"] == "table" and d["nodes"] == 0 and d["total_mass_kg"] is None
+    npz = tmp_path / "m.npz"
+    fem = json.loads(efw(root, "--out", str(npz), "--json").stdout)
+    r = efw(root, "--model", str(npz), "--modes", "4", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["nodes"] == 416 and len(d["frequencies_hz"]) == 4
+    assert d["frequencies_hz"] == fem["frequencies_hz"][:4] and d["gim_kg_m"] == fem["gim_kg_m"][:4]
+    table = efw(root, "--model", "config/paper_modes.yaml", "--modes", "3")
+    assert table.returncode == 0 and "no mode shapes" in table.stdout and "16.570" in table.stdout
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--model", "missing.npz"], "modal_model"),
+    (["--model", "config/paper_modes.yaml", "--modes", "11"], "--modes"),
+])
+def test_model_file_errors(root, args, field):
+    r = efw(root, *args)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and field in r.stderr

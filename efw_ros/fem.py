@@ -25,6 +25,7 @@ value is positive. Γ_r = φ_rᵀ M r (Eq. 16) with r the rigid rotation about t
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
@@ -124,6 +125,10 @@ def rod_matrices(span: float, n_chord: int, n_span: int, ei: float, gj: float, m
     return k, m
 
 
+class MeshDependentSupportWarning(UserWarning):
+    """The support makes the result depend on the mesh (a point clamp of the bare plate)."""
+
+
 def root_constraints(cfg: WingConfig, nodes_x: np.ndarray) -> np.ndarray:
     """Fixed DOF indices on the root edge (nodes 0..n_chord) from cfg.support (module docstring)."""
     chord = cfg.plate.chord
@@ -134,6 +139,10 @@ def root_constraints(cfg: WingConfig, nodes_x: np.ndarray) -> np.ndarray:
     if not clamped.any():
         raise InputError("support.clamped", f"interval [{ca}, {cb}] contains no root node "
                          f"(x = {np.round(nodes_x, 6).tolist()}): the wing would rotate freely about the root")
+    if cfg.rod is None and clamped.sum() == 1:
+        warnings.warn("support.clamped: without a leading-edge rod a single clamped node is a point clamp of a "
+                      "Kirchhoff plate, whose stiffness depends on the mesh; clamp an interval of the root instead",
+                      MeshDependentSupportWarning, stacklevel=3)
     w_zero = clamped | pinned
     fixed = set()
     for i in np.flatnonzero(w_zero):

@@ -152,3 +152,17 @@ def test_more_modes_than_free_dof(rrs):
     with pytest.raises(InputError) as exc:
         solve_modes(cfg, n_modes=fe.n_free + 1, fe=fe)
     assert exc.value.field == "n_modes"
+
+
+def test_point_clamp_without_rod_warns():
+    """A single clamped node on a bare plate is a point clamp (mesh-dependent stiffness): warn."""
+    import warnings as _w
+    from dataclasses import replace
+    from efw_ros.fem import MeshDependentSupportWarning, assemble
+    from efw_ros.wing_config import Mesh, WingConfig
+    bare = WingConfig(rod=None, mesh=Mesh(span_elements=4, chord_elements=3))
+    with pytest.warns(MeshDependentSupportWarning, match="support.clamped"):
+        assemble(bare)
+    with _w.catch_warnings():
+        _w.simplefilter("error", MeshDependentSupportWarning)
+        assemble(replace(bare, rod=WingConfig().rod))          # the rod holds the root: no warning

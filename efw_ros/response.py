@@ -179,11 +179,12 @@ def _fold_map(lam: np.ndarray, rtol: float = 1e-12):
     upper = np.nonzero(lam.imag > 0)[0]
     lower = np.nonzero(lam.imag < 0)[0]
     if upper.size and lower.size:
-        for i in upper:
-            d = np.abs(lam[lower] - np.conj(lam[i]))
-            k = int(np.argmin(d))
+        d = np.abs(lam[lower][None, :] - np.conj(lam[upper])[:, None])      # (upper, lower)
+        best = np.argmin(d, axis=1)
+        ok = d[np.arange(upper.size), best] <= rtol * np.maximum(1.0, np.abs(lam[upper]))
+        for i, k in zip(upper[ok].tolist(), best[ok].tolist()):            # first upper pole wins a lower one
             j = lower[k]
-            if not conj[j] and d[k] <= rtol * max(1.0, abs(lam[i])):
+            if not conj[j]:
                 target[j] = i
                 conj[j] = True
     keep = np.nonzero(~conj)[0]
@@ -327,7 +328,7 @@ class _Plan:
         blocks = []                                     # (rows, (λ̄, N, L_b, W_b over all n_in inputs))
 
         def add_spectral(idx, sp, inp):
-            parts.append((idx, sp.lam, sp.L[:, :, None] * sp.W[None, :, :], inp))
+            parts.append((idx[None], sp.lam[None], (sp.L[:, :, None] * sp.W[None, :, :])[None], inp[None]))
             for lb, Nc, Lc, Wc in sp.clusters:
                 Wf = np.zeros((Wc.shape[0], n_in), dtype=complex)
                 Wf[:, inp] = Wc
@@ -372,24 +373,24 @@ class _Plan:
             A = q / np.where(den == 0, 1.0, den)          # den = 0 only for unforced modes (q = 0)
             rows_F = np.concatenate([3 + F, 3 + n + F])
             if lamG.size:
-                parts.append((rows_F, lamG, np.vstack([A, A * lamG[None, :]])[:, :, None] * Wg[None, :, :], inG))
+                parts.append((rows_F[None], lamG[None], (np.vstack([A, A * lamG[None, :]])[:, :, None] * Wg[None, :, :])[None],
+                              inG[None]))
             # c± from η(0) = η0, η̇(0) = η̇0: c+ = (e1 − μ−e0)/(μ+ − μ−), c− = (μ+e0 − e1)/(μ+ − μ−) with
             # e0 = η0 − Σ_j P_j, e1 = η̇0 − Σ_j λ_j P_j; the driver's part of c± is ∓Σ_j q_j/(λ_j − μ±)
-            dmu = (mp - mm)[:, None]
-            cp = np.zeros((k, nG + 2 * k), dtype=complex)
+            # per mode (batched): rows η_r, η̇_r; poles μ+, μ−; inputs x_G, η0_r, η̇0_r
+            dmu = mp - mm
+            cp = np.zeros((k, nG + 2), dtype=complex)
             cm = np.zeros_like(cp)
             if lamG.size:
-                cp[:, :nG] = (-(q / np.where(dp == 0, 1.0, dp)) @ Wg) / dmu
-                cm[:, :nG] = ((q / np.where(dm_ == 0, 1.0, dm_)) @ Wg) / dmu
-            i = np.arange(k)
-            cp[i, nG + i] = -mm / dmu[:, 0]
-            cp[i, nG + k + i] = 1.0 / dmu[:, 0]
-            cm[i, nG + i] = mp / dmu[:, 0]
-            cm[i, nG + k + i] = -1.0 / dmu[:, 0]
-            T = np.zeros((2 * k, 2 * k, nG + 2 * k), dtype=complex)
-            T[i, i], T[i, k + i] = cp, cm
-            T[k + i, i], T[k + i, k + i] = cp * mp[:, None], cm * mm[:, None]
-            parts.append((rows_F, np.concatenate([mp, mm]), T, np.concatenate([inG, nG + F, nG + n + F])))
+                cp[:, :nG] = (-(q / np.where(dp == 0, 1.0, dp)) @ Wg) / dmu[:, None]
+                cm[:, :nG] = ((q / np.where(dm_ == 0, 1.0, dm_)) @ Wg) / dmu[:, None]
+            cp[:, nG], cp[:, nG + 1] = -mm / dmu, 1.0 / dmu
+            cm[:, nG], cm[:, nG + 1] = mp / dmu, -1.0 / dmu
+            T = np.zeros((k, 2, 2, nG + 2), dtype=complex)
+            T[:, 0, 0], T[:, 0, 1] = cp, cm
+            T[:, 1, 0], T[:, 1, 1] = cp * mp[:, None], cm * mm[:, None]
+            inp_F = np.concatenate([np.broadcast_to(inG, (k, nG)), (nG + F)[:, None], (nG + n + F)[:, None]], axis=1)
+            parts.append((np.column_stack([3 + F, 3 + n + F]), np.column_stack([mp, mm]), T, inp_F))
         for r in np.nonzero(active & ~fast)[0]:
             # General path (repeated or nearly repeated poles): the mode's own Schur form
             w, z, g = om[r], zeta[r], coupling[r]
@@ -419,23 +420,23 @@ class _Plan:
         col = {}
         lam: List[complex] = []
         for _, pl, _, _ in parts:
-            for v in pl.tolist():
+            for v in pl.ravel().tolist():
                 if v not in col:
                     col[v] = len(lam)
                     lam.append(v)
         self.poles, fcol, fconj = _fold_map(np.array(lam, dtype=complex))
         m = self.poles.shape[0]
         tgt, srcs, coef = [], [], []
-        for idx, pl, C, inp in parts:
+        for idx, pl, C, inp in parts:           # idx (B, R), pl (B, K), C (B, R, K, I), inp (B, I)
             if not pl.size:
                 continue
-            cols = np.array([col[v] for v in pl.tolist()], dtype=int)
+            cols = np.array([col[v] for v in pl.ravel().tolist()], dtype=int).reshape(pl.shape)
             fc, sign = fcol[cols], np.where(fconj[cols], 1.0, -1.0)
-            base = idx[:, None, None] * (2 * m) + fc[None, :, None] + np.zeros(C.shape, dtype=int)
-            s = np.broadcast_to(inp[None, None, :], C.shape)
+            base = np.broadcast_to(idx[:, :, None, None] * (2 * m) + fc[:, None, :, None], C.shape)
+            s = np.broadcast_to(inp[:, None, None, :], C.shape)
             tgt += [base.ravel(), (base + m).ravel()]
             srcs += [s.ravel(), s.ravel()]
-            coef += [C.real.ravel(), (C.imag * sign[None, :, None]).ravel()]
+            coef += [C.real.ravel(), (C.imag * sign[:, None, :, None]).ravel()]
         if tgt:
             tgt, srcs, coef = np.concatenate(tgt), np.concatenate(srcs), np.concatenate(coef)
             nz = coef != 0.0

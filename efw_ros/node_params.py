@@ -17,7 +17,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 
 from .errors import InputError
 
-__all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "continued_command", "run_node",
+__all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "run_node",
            "SampleGrid", "sample_grid", "SetParametersResult"]
 
 _TYPES = {
@@ -48,10 +48,16 @@ def declare(node, name: str, default, description: str, *, low=None, high=None,
     return node.declare_parameter(name, default, d).value
 
 
+#: keep-last depth of the servo/segment writer: a reader lagging by fewer segments loses none
+#: (with depth 1 a reader that has not acknowledged a segment before the next one, 1 ms later
+#: at 1 kHz commands, lost it); a late joiner receives the last SEGMENT_HISTORY segments
+SEGMENT_HISTORY = 1000
+
+
 def segment_qos() -> QoSProfile:
-    """``servo/segment``: reliable, transient-local, keep last 1 (late subscribers get the
-    current segment)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    """``servo/segment``: reliable, transient-local, keep last ``SEGMENT_HISTORY`` (late
+    subscribers get the recent segments, the one in force last)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SEGMENT_HISTORY, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
@@ -72,18 +78,6 @@ def output_qos(kind: str = "reliable") -> QoSProfile:
     if kind == "sensor_data":
         return qos_profile_sensor_data
     raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")
-
-
-def continued_command(command, elapsed_ns: int):
-    """The same input γ_in(t) as ``command`` re-expressed from a start ``elapsed_ns`` later (a
-    sine's phase advanced by 2πf·τ): a new segment with it does not restart the sine."""
-    from .servo import FlapCommand
-    if command.amplitude == 0.0 or command.frequency_hz == 0.0:
-        return command
-    cycles = math.fmod(command.frequency_hz * (int(elapsed_ns) * 1e-9), 1.0)
-    phase = math.fmod(command.phase + 2.0 * math.pi * cycles, 2.0 * math.pi)
-    return FlapCommand(offset=command.offset, amplitude=command.amplitude,
-                       frequency_hz=command.frequency_hz, phase=phase)
 
 
 class SampleGrid:

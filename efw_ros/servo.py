@@ -59,6 +59,21 @@ class FlapCommand:
         """γ_in of a constant command (offset + amplitude·sin(phase))."""
         return self.offset + self.amplitude * math.sin(self.phase) if self.amplitude else self.offset
 
+    def continued(self, elapsed_ns: int) -> "FlapCommand":
+        """The same input γ_in(t) re-expressed from a start ``elapsed_ns`` [integer ns] later: a
+        sine's phase advanced by 2πf·elapsed (reduced mod 2π), so a new segment with it does not
+        restart the sine; a constant command is returned unchanged."""
+        if isinstance(elapsed_ns, bool) or not isinstance(elapsed_ns, (int, np.integer)):
+            raise InputError("elapsed_ns", f"expected an integer time in nanoseconds, got {elapsed_ns!r}")
+        if self.is_constant:
+            return self
+        sec, nsec = divmod(int(elapsed_ns), 1_000_000_000)        # f·sec reduced first: exact to ~eps·f·sec
+        cycles = math.fmod(self.frequency_hz * sec, 1.0) + self.frequency_hz * nsec * 1e-9
+        phase = math.fmod(self.phase + TWO_PI * math.fmod(cycles, 1.0), TWO_PI)
+        if phase < 0.0:
+            phase += TWO_PI
+        return FlapCommand(offset=self.offset, amplitude=self.amplitude, frequency_hz=self.frequency_hz, phase=phase)
+
     def angle(self, tau):
         """γ_in(τ) [rad]; ``tau`` scalar or array [s]."""
         if self.amplitude == 0.0:

@@ -1,4 +1,4 @@
-"""Message conversions (efw_ros.ros_messages, node_params.continued_command) against literal
+"""Message conversions (efw_ros.ros_messages) and the publication grid against literal
 values, rclpy's serialisation and the rosbags decoder."""
 import math
 
@@ -10,7 +10,6 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from efw_ros.errors import InputError
-from efw_ros.node_params import continued_command
 from efw_ros.ros_messages import (SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, encode_segment,
                                   joint_state, point_cloud, segment_from_values, stamp_ns, time_msg)
 from efw_ros.servo import FlapCommand, Servo
@@ -98,20 +97,6 @@ def test_point_cloud_layout_and_bytes():
     np.testing.assert_array_equal(cloud_array(bag), np.frombuffer(expected, "<f4").reshape(2, 4))
     with pytest.raises(InputError, match="points"):
         point_cloud(T0, "f", xyz, w[:1])
-
-
-def test_continued_command_keeps_the_input_signal():
-    """γ_in(t) of the continued command from t1 equals the original's at the same absolute time."""
-    cmd = FlapCommand.sine(0.3, 7.25, offset=0.1, phase=0.4)
-    elapsed = 123_456_789_012  # ns: 123 s into the sine
-    new = continued_command(cmd, elapsed)
-    tau = np.linspace(0.0, 1.0, 101)
-    # the original written out: offset + a sin(2π f (τ + elapsed) + φ)
-    ref = 0.1 + 0.3 * np.sin(2 * np.pi * 7.25 * (tau + elapsed * 1e-9) + 0.4)
-    np.testing.assert_allclose(new.angle(tau), ref, atol=1e-11)
-    assert 0.0 <= new.phase < 2 * np.pi
-    hold = FlapCommand.hold(0.2)
-    assert continued_command(hold, elapsed) == hold
 
 
 def test_sample_grid_keeps_the_nominal_stamps():

@@ -23,6 +23,24 @@ def test_command_values():
     assert c.omega == pytest.approx(4 * math.pi)
 
 
+@pytest.mark.parametrize("elapsed", [0, 1, 250_000_000, 123_456_789_012, -3_700_000_001, 86_400_000_000_123])
+def test_continued_command_is_the_original_at_shifted_times(elapsed):
+    """γ_in of cmd.continued(Δ) at τ equals the original sine written out at τ + Δ."""
+    cmd = FlapCommand.sine(0.3, 7.25, offset=0.1, phase=-0.4)
+    new = cmd.continued(elapsed)
+    tau = np.linspace(0.0, 1.0, 101)
+    ref = 0.1 + 0.3 * np.sin(2 * np.pi * 7.25 * (tau + elapsed * 1e-9) - 0.4)
+    # float64 τ + Δ in the reference itself carries ~eps·2πf·Δ: 1e-9 at a day
+    np.testing.assert_allclose(new.angle(tau), ref, rtol=0, atol=1e-11 + 2e-16 * 2 * np.pi * 7.25 * abs(elapsed) * 1e-9)
+    assert 0.0 <= new.phase < 2 * np.pi
+    assert (new.offset, new.amplitude, new.frequency_hz) == (0.1, 0.3, 7.25)
+    for const in (FlapCommand.hold(0.2), FlapCommand(offset=0.1, amplitude=0.2, frequency_hz=0.0, phase=0.3)):
+        assert const.continued(elapsed) is const
+    with pytest.raises(InputError) as exc:
+        cmd.continued(1.5e9)
+    assert exc.value.field == "elapsed_ns"
+
+
 @pytest.mark.parametrize("kwargs, field", [
     (dict(offset=math.nan), "offset"),
     (dict(amplitude=-0.1), "amplitude"),

@@ -5,7 +5,7 @@ std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine f
 phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
 from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
-transient-local, depth 1; encoding in ``ros_messages``). Topics, parameters and QoS:
+transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``ros_messages``). Topics, parameters and QoS:
 docs/nodes.md.
 """
 from __future__ import annotations
@@ -19,15 +19,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .errors import InputError
-from .node_params import (continued_command, declare, output_qos, run_node,
-                          sample_grid, segment_qos)
+from .node_params import declare, output_qos, run_node, sample_grid, segment_qos
 from .ros_messages import encode_segment, joint_state
 from .servo import FlapCommand, Servo
 from .timeline import Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
-HISTORY = 256  # segments kept: late samples (SampleGrid catch-up) may fall before the newest ones
+HISTORY = 512  # segments kept: late samples (0.25 s of SampleGrid catch-up) and a clock jump back use them
+COMMAND_DEPTH = 1000  # keep-last depth of the command subscriptions: a burst of commands waits instead of being lost
 
 
 class ServoNode(Node):
@@ -58,16 +58,14 @@ class ServoNode(Node):
             raise InputError("initial_angle", f"|{p['initial_angle']}| exceeds max_angle {self._max_angle}")
 
         servo = Servo(zeta_c=p["zeta_c"], omega_c=p["omega_c"])
-        self._command = FlapCommand.hold(p["initial_angle"])
         t0 = self._now_ns()
-        self._command_t0_ns = t0
-        self._timeline = self._new_timeline(servo, t0, p["initial_angle"], 0.0, self._command)
+        self._timeline = self._new_timeline(servo, t0, p["initial_angle"], FlapCommand.hold(p["initial_angle"]))
         self._last_ns = t0
 
         self._segment_pub = self.create_publisher(Float64MultiArray, "servo/segment", segment_qos())
         self._joint_pub = self.create_publisher(JointState, "joint_states", output_qos("reliable"))
-        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, 100)
-        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, 100)
+        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, COMMAND_DEPTH)
+        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, COMMAND_DEPTH)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -78,39 +76,51 @@ class ServoNode(Node):
 
     # -- core glue -----------------------------------------------------------------------------
     @staticmethod
-    def _new_timeline(servo, t0_ns, gamma0, gamma_dot0, command):
-        return Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
-                        initial_command=command, max_segments=HISTORY)
+    def _new_timeline(servo, t0_ns, gamma0, command):
+        """A servo-only timeline from rest at ``gamma0`` under ``command``."""
+        return Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0_ns, gamma0=gamma0, initial_command=command,
+                        max_segments=HISTORY)
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
     def _time(self) -> int:
-        """Node-clock time; after a jump back the timeline is re-based there (state carried over)."""
+        """Node-clock time, handling a clock that jumped back (``_jump_back``)."""
         t = self._now_ns()
         if t < self._last_ns:
-            st = self._timeline.state(self._last_ns)
-            self.get_logger().warning(
-                f"clock jumped back from {self._last_ns} ns to {t} ns: the servo state "
-                f"(γ={float(st.gamma):.6g} rad) carries over to the new time")
-            self._command = continued_command(self._command, self._last_ns - self._command_t0_ns)
-            self._command_t0_ns = t
-            self._timeline = self._new_timeline(self._timeline.segment_at(self._last_ns).servo, t,
-                                                float(st.gamma), float(st.gamma_dot), self._command)
-            self._publish_segment(self._timeline.segment_at(t))
-            self._grid.restart(t)
+            self._jump_back(t)
         self._last_ns = t
         return t
+
+    def _jump_back(self, t: int) -> None:
+        """The clock went back to ``t`` (sim time, a bag replay restarting): the state at ``t`` is
+        the kept history's (the segment in force there continues); before the kept history the
+        servo restarts at rest holding the input angle its last command had at the last time.
+        Either way the segment now in force is published, so wing_node follows."""
+        tl = self._timeline
+        if t >= tl.start_ns:
+            tl.truncate(t)
+            st = tl.state(t)
+            self.get_logger().warning(
+                f"clock jumped back from {self._last_ns} ns to {t} ns: continuing from the history's state there "
+                f"(γ={float(st.gamma):.6g} rad, segment from {tl.last.t0_ns} ns)")
+        else:
+            last = tl.last
+            angle = float(last.command.angle((max(self._last_ns, last.t0_ns) - last.t0_ns) * 1e-9))
+            self.get_logger().warning(
+                f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {tl.start_ns} ns): "
+                f"the servo restarts at rest holding γ={angle:.6g} rad")
+            self._timeline = self._new_timeline(last.servo, t, angle, FlapCommand.hold(angle))
+        self._publish_segment(self._timeline.last)
+        self._grid.restart(t)
 
     def _start(self, command, servo=None):
         """New segment now: ``command``, or the current command continued (``command`` None)."""
         t = self._time()
+        last = self._timeline.last
         if command is None:
-            command = continued_command(self._command, t - self._command_t0_ns)
-        seg = self._timeline.command(t, command, servo)
-        self._command = command
-        self._command_t0_ns = t
-        self._publish_segment(seg)
+            command = last.command.continued(t - last.t0_ns)
+        self._publish_segment(self._timeline.command(t, command, servo))
 
     def _publish_segment(self, seg):
         self._segment_pub.publish(encode_segment(seg))

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from collections import deque
 from dataclasses import replace
 from typing import Optional, Sequence
@@ -26,9 +25,9 @@ from std_msgs.msg import Float64MultiArray
 from .errors import InputError
 from .kinematics import deformed_positions, elastic_displacement
 from .modal_model import ModalModel, load_modal_model, modal_model_for
-from .node_params import (continued_command, declare, output_qos, run_node, sample_grid,
-                          segment_subscription_qos)
+from .node_params import declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
+from .servo import FlapCommand
 from .timeline import Timeline
 from .wing_config import Modes, installed_config, load_wing_config
 
@@ -36,8 +35,8 @@ NODE_NAME = "wing_node"
 DEFAULT_WING = "rrs_wing.yaml"
 GAMMA_TOL = 1e-9  # rad: a segment's γ0 and the node's own γ at t0 must agree to this
 GAMMA_DOT_TOL = 1e-7  # rad/s
-HISTORY = 128  # segments kept: late samples (SampleGrid catch-up) may fall before the newest ones
-EPOCHS = 8  # timelines kept after restarts (overload skips, missed segments) for late samples
+HISTORY = 512  # segments kept: late samples (0.25 s of SampleGrid catch-up) and a clock jump back use them
+SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
 
 
 def model_from_parameters(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
@@ -117,19 +116,16 @@ class WingNode(Node):
         self._frame_id = p["frame_id"]
         self._mode_names = tuple(f"mode_{r + 1}" for r in range(model.n_modes))
         self._timeline: Optional[Timeline] = None
-        self._epochs = []  # (start ns, Timeline): the current timeline and up to EPOCHS - 1 earlier ones
-        self._seg_t0 = -1  # t0 of the newest segment in the timeline
         self._last_ns = -1  # newest evaluation time
-        self._pending = deque()  # decoded segments not yet in the timeline (applied at the next tick)
-        self._budget_s = 0.3 / p["publish_rate_hz"]  # time per tick for chaining pending segments
-        self.skipped_segments = 0
+        self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
+        self.resynchronised = 0  # segments whose servo state disagreed with the wing's (one was missed)
 
         self._points_pub = self.create_publisher(PointCloud2, "wing/points", points_qos)
         self._modal_pub = self.create_publisher(JointState, "wing/modal_state",
                                                 output_qos("reliable"))
         self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
-                                 segment_subscription_qos(1000))
+                                 segment_subscription_qos(SEGMENT_QUEUE))
         self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.get_logger().info(
@@ -137,21 +133,12 @@ class WingNode(Node):
             f"publishing at {p['publish_rate_hz']} Hz once {p['segment_topic']} arrives")
 
     # -- timeline ------------------------------------------------------------------------------
-    def _restart(self, t0_ns, servo, command, gamma0, gamma_dot0, eta0=None, eta_dot0=None, keep_past=True):
-        """A new Timeline from t0_ns on; the previous ones still answer for earlier times
-        (late samples) unless ``keep_past`` is False (the clock went back)."""
+    def _new_timeline(self, t0_ns, servo, command, gamma0, gamma_dot0) -> Timeline:
+        """A Timeline from t0_ns with the modes at rest."""
         m = self._model
         self._timeline = Timeline(servo, m.omega, m.zeta, m.gim, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
-                                  eta0=eta0, eta_dot0=eta_dot0, initial_command=command, max_segments=HISTORY)
-        self._epochs = (self._epochs[-(EPOCHS - 1):] if keep_past else []) + [(t0_ns, self._timeline)]
-        self._seg_t0 = t0_ns
-
-    def _state(self, t_ns):
-        """The state at t_ns from the newest timeline that starts at or before it."""
-        for start, tl in reversed(self._epochs):
-            if t_ns >= start:
-                return tl.state(t_ns)
-        raise InputError("t_ns", f"{t_ns} is before the first segment")
+                                  initial_command=command, max_segments=HISTORY)
+        return self._timeline
 
     def _on_segment(self, msg):
         try:
@@ -160,51 +147,59 @@ class WingNode(Node):
             self.get_logger().warning(f"ignored a malformed segment: {exc}")
 
     def _apply_pending(self):
-        """Chain the segments received since the last tick, in order, exactly. If that takes more
-        than half a tick (commands faster than the core chains them), all but the newest of the
-        remaining ones are skipped with a warning: the newest then starts from its own servo state and the modal
-        state this node has at its t0."""
-        deadline = time.perf_counter() + self._budget_s
+        """Chain every segment received since the last tick, in order, exactly."""
         while self._pending:
-            if len(self._pending) > 1 and time.perf_counter() > deadline:
-                n = len(self._pending) - 1
-                newest = self._pending.pop()
-                self._pending.clear()
-                self.skipped_segments += n
-                self.get_logger().warning(
-                    f"overload: {n} segments skipped ({self.skipped_segments} so far); continuing from the newest "
-                    f"(t0={newest.t0_ns} ns)", throttle_duration_sec=1.0)
-                self._apply(newest, after_skip=True)
-                return
             self._apply(self._pending.popleft())
 
-    def _apply(self, seg, after_skip=False):
+    def _apply(self, seg):
+        """Chain ``seg`` into the one Timeline: from the modal state the wing has at its t0 and the
+        servo state the segment carries (equal to the wing's own to rounding unless a segment was
+        missed). A segment older than the current one (the servo's clock went back) truncates the
+        history there first; older than the kept history, the wing restarts from it, modes at rest."""
         log = self.get_logger()
-        if self._timeline is None:
-            self._restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
+        tl = self._timeline
+        if tl is None:
+            self._new_timeline(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
             if not _starts_at_rest(seg):
                 log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
                             "is unknown, starting the modes at rest")
             return
-        if seg.t0_ns < self._seg_t0:
-            st = self._timeline.state(max(self._last_ns, self._seg_t0))
-            log.warning(f"segment t0={seg.t0_ns} ns is older than the current one ({self._seg_t0} ns; clock jumped "
-                        "back?): restarting from it, modal state carried over")
-            self._restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0,
-                          np.array(st.eta, dtype=float), np.array(st.eta_dot, dtype=float), keep_past=False)
-            return
-        st = self._timeline.state(seg.t0_ns)
-        if (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
+        if seg.t0_ns < tl.last.t0_ns:
+            if seg.t0_ns < tl.start_ns:
+                log.warning(f"segment t0={seg.t0_ns} ns is older than the kept history (from {tl.start_ns} ns; clock "
+                            "jumped back?): restarting from it with the modes at rest")
+                self._new_timeline(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
+                return
+            log.warning(f"segment t0={seg.t0_ns} ns is older than the current one ({tl.last.t0_ns} ns; clock jumped "
+                        "back?): continuing from the history's state there", throttle_duration_sec=1.0)
+            tl.truncate(seg.t0_ns)
+        st = tl.state(seg.t0_ns)
+        if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
                 and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
-            self._timeline.command(seg.t0_ns, seg.command, seg.servo)
-            self._seg_t0 = seg.t0_ns
-            return
-        if not after_skip:
+            self.resynchronised += 1
             log.warning(f"segment t0={seg.t0_ns} ns starts at γ={seg.gamma0!r}, γ̇={seg.gamma_dot0!r} but this node has "
                         f"γ={float(st.gamma)!r}, γ̇={float(st.gamma_dot)!r} there (a segment was missed?): "
-                        "taking the servo state from the segment", throttle_duration_sec=1.0)
-        self._restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0,
-                      np.array(st.eta, dtype=float), np.array(st.eta_dot, dtype=float))
+                        f"taking the servo state from the segment ({self.resynchronised} so far)",
+                        throttle_duration_sec=1.0)
+        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
+
+    def _jump_back(self, now: int) -> None:
+        """The clock went back to ``now``: the state there is the kept history's (the segment in
+        force continues until the servo's next one); before the kept history the wing restarts at
+        rest, holding the input angle its last command had at the last time (the servo does the
+        same and publishes it)."""
+        tl = self._timeline
+        if now >= tl.start_ns:
+            tl.truncate(now)
+            self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns: continuing from the "
+                                      "history's state there")
+        else:
+            last = tl.last
+            angle = float(last.command.angle((max(self._last_ns, last.t0_ns) - last.t0_ns) * 1e-9))
+            self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns, before the kept history "
+                                      f"(from {tl.start_ns} ns): restarting at rest holding γ={angle:.6g} rad")
+            self._new_timeline(now, last.servo, FlapCommand.hold(angle), angle, 0.0)
+        self._grid.restart(now)
 
     # -- output --------------------------------------------------------------------------------
     def _tick(self):
@@ -213,19 +208,11 @@ class WingNode(Node):
             return
         now = int(self.get_clock().now().nanoseconds)
         if now < self._last_ns:
-            last = max(self._last_ns, self._seg_t0)
-            st = self._timeline.state(last)
-            seg = self._timeline.segment_at(last)
-            self.get_logger().warning(f"clock jumped back from {last} ns to {now} ns: the wing state carries over to "
-                                      "the new time")
-            self._restart(now, seg.servo, continued_command(seg.command, last - seg.t0_ns), float(st.gamma),
-                          float(st.gamma_dot), np.array(st.eta, dtype=float), np.array(st.eta_dot, dtype=float),
-                          keep_past=False)
-            self._grid.restart(now)
+            self._jump_back(now)
         self._last_ns = now
         for t in self._grid.due(now):
             try:
-                st = self._state(t)
+                st = self._timeline.state(t)
             except InputError as exc:  # before the first segment or the kept history: nothing to publish
                 if self._published:
                     self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)

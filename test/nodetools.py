@@ -313,17 +313,18 @@ class ClockDriver:
 
 
 # -- references built from what the nodes published --------------------------------------------
-def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12):
+def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12, max_segments=None):
     """A core Timeline chained from decoded ``servo/segment`` messages (ros_messages.ServoSegment),
     the servo only (``model`` None) or with a ModalModel's modes from rest at the first segment.
-    Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0."""
+    Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0 (a segment
+    missing from ``segments`` fails the check)."""
     import numpy as np
     from efw_ros.timeline import Timeline
     first = segments[0]
     e = np.zeros(0)
     omega, zeta, gim = (e, e, e) if model is None else (model.omega, model.zeta, model.gim)
     tl = Timeline(first.servo, omega, zeta, gim, t0_ns=first.t0_ns, gamma0=first.gamma0,
-                  gamma_dot0=first.gamma_dot0, initial_command=first.command)
+                  gamma_dot0=first.gamma_dot0, initial_command=first.command, max_segments=max_segments)
     for s in segments[1:]:
         seg = tl.command(s.t0_ns, s.command, s.servo)
         if abs(seg.gamma0 - s.gamma0) > check_tol * (1 + abs(s.gamma0)) or \

@@ -1,7 +1,8 @@
 """Both nodes under load (one test, ~25 s): commands at 1 kHz for 10 s while they publish. The
 publication rates (from the message stamps) stay within 5 % of the nominal ones, the memory
-(RSS from /proc) stays flat, both nodes stay alive, and the last segment is still followed
-exactly."""
+(RSS from /proc) stays flat, both nodes stay alive, every segment is chained: the wing's final
+modal state equals a core Timeline chained from all the published segments, and the servo
+follows the last segment exactly."""
 import time
 
 import numpy as np
@@ -11,9 +12,10 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.ros_messages import decode_segment, stamp_ns
+from efw_ros.wing_node import model_from_parameters
 from nodetools import RosHarness, reference_timeline, start_node
 
-SEGMENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SEGMENT_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LOAD_S = 10.0
 COMMAND_HZ = 1000.0
 
@@ -34,6 +36,7 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
         # raw (undecoded) subscriptions keep this process light; decoded after the run
         joints = ros.subscribe("joint_states", JointState, 1000, raw=True)
         points = ros.subscribe("wing/points", PointCloud2, 1000, raw=True)
+        modal = ros.subscribe("wing/modal_state", JointState, 1000, raw=True)
         segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS, raw=True)
         angle = ros.publisher("flap_angle_cmd", Float64, QoSProfile(depth=1000))
         sine = ros.publisher("flap_sine_cmd", Float64MultiArray, QoSProfile(depth=1000))
@@ -79,17 +82,44 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
         assert abs(r_wing - 100.0) <= 0.05 * 100.0, r_wing
         for before, after in zip(rss_mid, rss_end):
             assert after - before < 8 << 20, (before, after)  # flat: < 8 MiB over 8 s and 8000 segments
-        # once the commands stop, the wing follows the servo's last segment exactly again
-        last = decode_segment(segs.decoded(Float64MultiArray)[-1])
-        time.sleep(0.3)
+        # every segment chained: the harness received them all (each one starts where the chain of
+        # the previous ones is, else reference_timeline fails), the servo follows the last one and
+        # the wing's modal state after the last one equals the core's chained through all of them
+        # (the servo may still be working through queued commands: wait until no new segment comes)
+        count, quiet_since = len(segs), time.monotonic()
+        while time.monotonic() - quiet_since < 0.5 and time.monotonic() - t_start < LOAD_S + 30:
+            time.sleep(0.05)
+            if len(segs) != count:
+                count, quiet_since = len(segs), time.monotonic()
+        quiet_ns = ros.node.get_clock().now().nanoseconds
+        time.sleep(1.0)                   # the wing may be working through its queue of segments too
+        all_segs = [decode_segment(m) for m in segs.decoded(Float64MultiArray)]
+        last = all_segs[-1]
+        n_segs = len(all_segs)
+        print(f"segments published {n_segs} (the last {(last.t0_ns - end_ns) * 1e-6:.0f} ms after the last command "
+              f"was sent)")
         tl = reference_timeline([last])
         late = [m for m in joints.decoded(JointState) if stamp_ns(m.header.stamp) > last.t0_ns]
         assert len(late) >= 20
         t = np.array([stamp_ns(m.header.stamp) for m in late], dtype=np.int64)
         np.testing.assert_allclose([m.position[0] for m in late], tl.state(t).gamma, rtol=0, atol=1e-9)
-        import re
-        skipped = [int(x) for x in re.findall(r"segments skipped \((\d+) so far\)", wing.output())]
-        print(f"wing_node skipped {max(skipped, default=0)}+ of {n_segs} segments (overload warnings: {len(skipped)})")
+        model = model_from_parameters(cache_dir=str(tmp_path))
+        full = reference_timeline(all_segs, model, max_segments=1000)   # seconds: new frequencies need new plans
+        # the wing's last messages (it may have lagged behind the servo's burst; by now it has caught up)
+        time.sleep(0.5)
+        fin = [m for m in modal.decoded(JointState)][-30:]
+        tm = np.array([stamp_ns(m.header.stamp) for m in fin], dtype=np.int64)
+        assert tm[0] > quiet_ns + 1_000_000_000, (tm[0] - quiet_ns) * 1e-9
+        ref = full.state(tm)
+        eta = np.array([list(m.position) for m in fin]).T
+        scale = np.abs(ref.eta).max(axis=1, keepdims=True)
+        err = np.abs(eta - ref.eta) / np.maximum(scale, 1e-300)
+        print(f"wing η after the last of {n_segs} segments vs the core chained through all: max rel. error "
+              f"{err.max():.1e} (max |η_1| {scale[0, 0]:.2e})")
+        np.testing.assert_allclose(eta, ref.eta, rtol=1e-9, atol=1e-12 * scale.max())
+        np.testing.assert_allclose(np.array([list(m.velocity) for m in fin]).T, ref.eta_dot, rtol=1e-9,
+                                   atol=1e-10 * np.abs(ref.eta_dot).max())
+        assert "was missed" not in wing.output() and "overload" not in wing.output()
         out = servo.output() + wing.output()
         assert "Traceback" not in out and "rejected" not in out
     finally:

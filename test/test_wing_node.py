@@ -161,7 +161,9 @@ def test_cloud_layout_and_values_follow_the_core(model, cache_dir):
         rig.close()
 
 
-def test_late_wing_picks_up_the_current_segment(model, cache_dir):
+def test_late_wing_receives_the_recent_segments_and_chains_them(model, cache_dir):
+    """servo/segment keeps the recent segments (transient local, depth SEGMENT_HISTORY): a wing
+    started late chains them from the servo's initial hold at rest, exactly."""
     rig = Rig({"cache_dir": cache_dir}, start_wing=False)
     try:
         rig.sine.publish(Float64MultiArray(data=[0.2, 1.5, 0.05]))
@@ -171,11 +173,10 @@ def test_late_wing_picks_up_the_current_segment(model, cache_dir):
         time.sleep(0.5)
         segs = rig.segments()
         assert len(segs) == 2
-        sine = segs[1]
-        # the wing started from the sine segment with the modes at rest there
-        n, stale = check_clouds(model, rig, [sine])
+        n, stale = check_clouds(model, rig, segs)
         assert n > 20 and not stale
-        assert "does not start at rest" in rig.wing.output()
+        assert min(t for t, _, _ in rig.clouds()) > segs[1].t0_ns + 900_000_000   # it did start late
+        assert "does not start at rest" not in rig.wing.output()
         # and its γ equals the servo's (servo joint_states interpolated by the closed form)
         tl = reference_timeline(segs)
         for t, c, _ in rig.clouds()[:5]:
@@ -228,17 +229,121 @@ def test_sim_time_stamps_follow_clock_and_gammas_agree(model, cache_dir):
         g_wing = np.array([gamma_from_cloud(model.nodes, by_t[x]) for x in common])
         np.testing.assert_allclose(g_wing, g_servo, rtol=0, atol=2e-6)
         assert np.ptp(g_servo) > 0.3
-        # the clock jumps back: both nodes warn, keep publishing finite values on the new time
-        t = 500_000_000_000
-        k = len(rig.points)
-        step(20)
-        assert rig.ros.wait_for(lambda: len(rig.points) >= k + 5, 10)
-        late = rig.clouds()[k:]
-        assert all(s < 1_000_000_000_000 and np.all(np.isfinite(c)) for s, c, _ in late[2:])
+        # the clock jumps back into the sine segment: both nodes warn and continue from their
+        # history's state there (the sine continued, the later holds dropped), never NaN
+        t_jump = segs[1].t0_ns + 205_000_000
+        assert t_jump < segs[2].t0_ns
+        t = t_jump
+        k_pts, k_modal, k_joints = len(rig.points), len(rig.modal), len(rig.joints)
+        clock.set(t)
+        published.add(t)
+        time.sleep(0.05)
+        step(30)
+        assert rig.ros.wait_for(lambda: len(rig.points) >= k_pts + 25 and len(rig.segs) >= 5, 10), rig.wing.output()
+        time.sleep(0.1)
+        again = rig.segments()[4]
+        assert (again.t0_ns, again.command, again.gamma0) == (segs[1].t0_ns, segs[1].command, segs[1].gamma0)
+        history = reference_timeline(segs[:2], model)        # the sine segment continued
+        after = [(s, c) for s, c, _ in rig.clouds()[k_pts:] if s >= t_jump]
+        assert len(after) >= 25 and all(s <= t for s, _ in after)
+        for s, c in after:
+            assert np.all(np.isfinite(c))
+            ref, st = expected_cloud(model, history, s)
+            assert_f32_close(c, ref)
+        modal = [m for m in rig.modal.messages[k_modal:] if stamp_ns(m.header.stamp) >= t_jump]
+        tm = np.array([stamp_ns(m.header.stamp) for m in modal], dtype=np.int64)
+        np.testing.assert_allclose(np.array([list(m.position) for m in modal]).T, history.state(tm).eta,
+                                   rtol=1e-9, atol=1e-15)
+        joints = [m for m in rig.joints.messages[k_joints:] if stamp_ns(m.header.stamp) >= t_jump]
+        tj = np.array([stamp_ns(m.header.stamp) for m in joints], dtype=np.int64)
+        assert len(joints) >= 25
+        np.testing.assert_allclose([m.position[0] for m in joints], history.state(tj).gamma, rtol=0, atol=1e-9)
+        assert np.abs(history.state(tj).eta).max() > 1e-5                   # a deformed, moving wing
         assert "clock jumped back" in rig.servo.output() and "clock jumped back" in rig.wing.output()
         assert rig.servo.alive() and rig.wing.alive()
     finally:
         rig.close()
+
+
+def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(model, cache_dir):
+    """A stand-in servo publishes the segments (exact times, no servo_node): a first segment not at
+    rest starts the modes at rest (warned); a segment older than the wing's current one truncates
+    the history there and chains from its state; a clock jump back before the kept history
+    restarts the wing at rest, holding the last command's angle."""
+    from efw_ros.ros_messages import ServoSegment, encode_segment
+    from efw_ros.servo import Servo
+    ros = RosHarness("wing_past_test")
+    wing = None
+    try:
+        pub = ros.publisher("servo/segment", Float64MultiArray, SEGMENT_QOS)
+        points = ros.subscribe("wing/points", PointCloud2, 1000)
+        modal = ros.subscribe("wing/modal_state", JointState, 1000)
+        clock = ClockDriver(ros)
+        servo = Servo(0.5, 6.0)
+        t = 1_000_000_000_000
+        clock.set(t)
+        wing = start_node("efw_ros.wing_node", {"cache_dir": cache_dir, "use_sim_time": True})
+        segs = [ServoSegment(t, FlapCommand.hold(0.1), servo, 0.1, 0.05)]     # not at rest: modes start at rest
+        pub.publish(encode_segment(segs[0]))
+
+        def step(n):
+            nonlocal t
+            for _ in range(n):
+                t += 10_000_000
+                clock.set(t)
+                time.sleep(0.015)
+
+        assert ros.wait_for(lambda: (step(1) or True) and len(points) >= 3, 40), wing.output()
+
+        def publish(t0, cmd):
+            st = reference_timeline(segs).state(t0)
+            segs.append(ServoSegment(t0, cmd, servo, float(st.gamma), float(st.gamma_dot)))
+            pub.publish(encode_segment(segs[-1]))
+
+        t_b = t + 5_000_000
+        publish(t_b, FlapCommand.sine(0.3, 2.0))
+        step(30)
+        publish(t + 5_000_000, FlapCommand.hold(0.0))
+        step(20)
+        # from the past: in the middle of the sine (the hold just sent is dropped)
+        t_d = t_b + 150_000_000
+        segs = segs[:2]
+        publish(t_d, FlapCommand.hold(-0.2))
+        time.sleep(0.1)
+        k = len(points)
+        t_from = t + 10_000_000
+        step(30)
+        assert ros.wait_for(lambda: len(points) >= k + 25, 10)
+        history = reference_timeline(segs, model)
+        fresh = [(stamp_ns(m.header.stamp), cloud_array(m)) for m in points.messages[k:]]
+        fresh = [(s, c) for s, c in fresh if s >= t_from]
+        assert len(fresh) >= 25
+        for s, c in fresh:
+            ref, _ = expected_cloud(model, history, s)
+            assert_f32_close(c, ref)
+        assert "older than the current one" in wing.output() and "does not start at rest" in wing.output()
+        # the clock goes back before the kept history (it starts at 1000 s)
+        t = 500_000_000_000
+        k, km = len(points), len(modal)
+        clock.set(t)
+        time.sleep(0.05)
+        step(20)
+        assert ros.wait_for(lambda: len(points) >= k + 15, 10), wing.output()
+        late = [(stamp_ns(m.header.stamp), cloud_array(m)) for m in points.messages[k:]]
+        late = [(s, c) for s, c in late if s < 1_000_000_000_000]
+        assert len(late) >= 15
+        nodes = model.nodes
+        for s, c in late:
+            assert np.all(np.isfinite(c)) and np.all(c[:, 3] == 0.0)        # modes exactly at rest
+            assert abs(gamma_from_cloud(nodes, c) - (-0.2)) < 1e-6           # holding the last command's angle
+        rest = [m for m in modal.messages[km:] if stamp_ns(m.header.stamp) < 1_000_000_000_000]
+        assert rest and all(np.all(np.array(m.position) == 0.0) and np.all(np.array(m.velocity) == 0.0) for m in rest)
+        assert "before the kept history" in wing.output() and wing.alive()
+        assert "Traceback" not in wing.output()
+    finally:
+        ros.close()
+        if wing is not None:
+            wing.close()
 
 
 def test_modes_file_damping_and_sensor_data_qos(tmp_path, model):

@@ -142,6 +142,11 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
     except (InputError, ParameterException, FileNotFoundError) as exc:
         logger.fatal(f"bad parameter: {_one_line(exc)}")
         status = 2
+    except Exception:
+        # a signal shut the context down while a callback was publishing (rcl then raises
+        # "publisher's context is invalid" or fails to build the wait set): a clean exit
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             try:

@@ -5,6 +5,10 @@
    in one run, with the accuracy both reach against each other.
 2. One instant for 10 modes x 416 nodes including the kinematics (Timeline.state, Eq. 61 z_E,
    Eq. 62 positions in the REP 103 frame): the per-message path of wing_node.
+3. Chaining a segment (Timeline.command), 10 modes: streams of commands 1 ms apart like a
+   streaming controller (holds at random angles; 2 Hz sines of random amplitude, phase, offset:
+   the cached plan is reused) and sines of a new random frequency each (a new plan each), for the
+   paper servo and a critically damped one (ζ_c = 1: every mode in cluster blocks).
 
 Run: .venv/bin/python bench/bench_response.py
 """
@@ -19,6 +23,7 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from efw_ros import response  # noqa: E402
 from efw_ros.kinematics import deformed_positions, elastic_displacement  # noqa: E402
 from efw_ros.servo import FlapCommand, Servo  # noqa: E402
 from efw_ros.timeline import Timeline  # noqa: E402
@@ -111,6 +116,37 @@ def main():
     st = min(timeit.repeat(lambda: tl.state(t_query), number=n, repeat=5)) / n
     print("2. one instant, 10 modes x 416 nodes, state + z_E (Eq. 61) + positions (Eq. 62, REP 103)")
     print(f"   {best * 1e6:.1f} µs per instant (of which Timeline.state {st * 1e6:.1f} µs)")
+    segment_building()
+
+
+def segment_stream(servo, kind, n):
+    """Seconds per Timeline.command for ``n`` commands 1 ms apart (after one warm-up command), from
+    an empty plan cache."""
+    response._PLANS.clear()
+    rng = np.random.default_rng(1)
+    tl = Timeline(servo, OMEGA, ZR, GIM, initial_command=FlapCommand.sine(0.3, 2.0), max_segments=64)
+    if kind == "hold":
+        cmds = [FlapCommand.hold(float(rng.uniform(-0.5, 0.5))) for _ in range(n + 1)]
+    elif kind == "sine":
+        cmds = [FlapCommand.sine(float(rng.uniform(0, 0.4)), 2.0, offset=float(rng.uniform(-0.3, 0.3)),
+                                 phase=float(rng.uniform(-3, 3))) for _ in range(n + 1)]
+    else:
+        cmds = [FlapCommand.sine(float(rng.uniform(0, 0.4)), float(rng.uniform(0.1, 10.0))) for _ in range(n + 1)]
+    tl.command(1_000_000, cmds[0])
+    t0 = time.perf_counter()
+    for k, c in enumerate(cmds[1:], 2):
+        tl.command(k * 1_000_000, c)
+    return (time.perf_counter() - t0) / n
+
+
+def segment_building():
+    print("3. chaining a segment (Timeline.command), 10 modes, commands 1 ms apart; medians of 3 rounds")
+    print(f"   (plan cache: {response.PLAN_CACHE_SIZE} entries, least recently used dropped)")
+    for name, servo in (("paper servo ζ_c=0.5", Servo(ZC, WC)), ("ζ_c=1 (cluster blocks)", Servo(1.0, WC))):
+        for kind, label, n in (("hold", "holds, random angles", 400), ("sine", "2 Hz sines, random a/φ/offset", 400),
+                               ("newfreq", "sines, new frequency each", 60)):
+            t = float(np.median([segment_stream(servo, kind, n) for _ in range(3)]))
+            print(f"   {name:24s} {label:32s} {t * 1e6:8.1f} µs")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from efw_ros.ros_messages import decode_segment, stamp_ns  # noqa: E402
-from efw_ros.wing_node import model_from_parameters  # noqa: E402
+from efw_ros.modal_model import wing_modal_model  # noqa: E402
 from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -47,7 +47,7 @@ def cpu_percent(proc, seconds):
 
 
 def run_case(wing_config, rate, seconds, n_commands, cache_dir):
-    model = model_from_parameters(wing_config=wing_config, cache_dir=cache_dir)
+    model = wing_modal_model(wing_config=wing_config, cache_dir=cache_dir)
     params = {"publish_rate_hz": float(rate), "cache_dir": cache_dir}
     if wing_config:
         params["wing_config"] = wing_config

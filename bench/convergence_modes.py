@@ -42,7 +42,7 @@ def main():
               + f" | {100 * (fs[0] / PAPER_F[r] - 1):+.2f} % |")
     rel = res[MESHES[0]][0].frequencies_hz[:9] / np.array(PAPER_F) - 1
     print(f"\n25×15 vs paper: rms {100 * np.sqrt(np.mean(rel ** 2)):.2f} %, max |Δ| {100 * np.max(np.abs(rel)):.2f} %")
-    print(f"\n| mode | paper Γ [kg·m] | " + " | ".join(f"{ns}×{nc}" for ns, nc in MESHES) + " |")
+    print("\n| mode | paper Γ [kg·m] | " + " | ".join(f"{ns}×{nc}" for ns, nc in MESHES) + " |")
     print("|---|---|" + "---|" * len(MESHES))
     for r in range(9):
         print(f"| {r + 1} | {PAPER_GIM[r]:+.4f} | " + " | ".join(f"{res[k][0].gim[r]:+.5f}" for k in MESHES) + " |")

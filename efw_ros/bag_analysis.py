@@ -9,10 +9,11 @@ efw_ros topics, re-evaluate the closed form at the recorded stamps from the reco
 - ``demo_wing.gif``            the whole run, animated (≤ 100 frames)
 - ``report.md``                message counts, key numbers, re-evaluation differences
 
-Re-evaluation replays the segments the way ``wing_node`` chains them: the first segment starts a
-``Timeline`` with the modes at rest; each next segment continues it at its t0 when its (γ0, γ̇0)
-match the timeline's state there, else the timeline restarts from the segment's servo state with
-the modal state carried over.
+Re-evaluation replays the segments the way ``wing_node`` chains them, with the same
+``timeline.SegmentFollower``: the first segment starts a ``Timeline`` with the modes at rest; each
+next one continues it at its t0 from the modal state there and the servo state the segment
+carries (re-synchronised if a segment is missing from the bag). The replay sorts the segments by
+t0: it assumes the clock did not jump back during the recording.
 """
 from __future__ import annotations
 
@@ -26,11 +27,10 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import InputError
+from .timeline import SegmentFollower, starts_at_rest
 from .topics import EFW_TOPICS
 
 NS = 1e-9
-GAMMA_TOL = 1e-9      # rad: segment continuity, as wing_node
-GAMMA_DOT_TOL = 1e-7  # rad/s
 MAX_GIF_FRAMES = 100
 PLOT_LEAD_S = 0.5     # histories start this long before the first command (the idle wait is cut)
 VIEW_ELEV, VIEW_AZIM = 12.0, 215.0   # from behind and above the right wing (REP 103: x forward, y left)
@@ -176,11 +176,6 @@ def read_bag(path) -> Recording:
 
 
 # -- re-evaluation -----------------------------------------------------------------------------
-def _starts_at_rest(seg) -> bool:
-    c = seg.command
-    return seg.gamma_dot0 == 0.0 and c.is_constant and c.constant_value == seg.gamma0
-
-
 def unique_segments(rec: Recording) -> list:
     """The recorded segments, one per t0 (a segment received twice, e.g. transient-local history
     on a restart, counts once; at equal t0 the later one wins, as in the Timeline)."""
@@ -190,54 +185,15 @@ def unique_segments(rec: Recording) -> list:
     return [out[k] for k in sorted(out)]
 
 
-def replay_timeline(segments: Sequence, model):
-    """The Timeline wing_node builds from ``segments`` (module docstring)."""
-    from .timeline import Timeline
+def replay_timeline(segments: Sequence, model) -> SegmentFollower:
+    """The segments chained as wing_node chains them (module docstring); ``.timeline`` is the
+    result, ``.resynchronised`` counts the segments whose servo state did not follow on."""
     if not segments:
         raise InputError("bag", "no servo/segment messages: nothing to re-evaluate (record servo/segment from the start)")
-
-    def start(seg, eta0=None, eta_dot0=None):
-        return Timeline(seg.servo, model.omega, model.zeta, model.gim, t0_ns=seg.t0_ns, gamma0=seg.gamma0,
-                        gamma_dot0=seg.gamma_dot0, eta0=eta0, eta_dot0=eta_dot0, initial_command=seg.command)
-
-    tl = start(segments[0])
-    restarts = []
-    pieces = [tl]
-    for seg in segments[1:]:
-        st = tl.state(seg.t0_ns)
-        if (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
-                and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
-            tl.command(seg.t0_ns, seg.command, seg.servo)
-        else:
-            restarts.append(seg.t0_ns)
-            tl = start(seg, np.array(st.eta, float), np.array(st.eta_dot, float))
-            pieces.append(tl)
-    return _Pieces(pieces, restarts)
-
-
-class _Pieces:
-    """Timelines one after another (a restart begins a new one); ``evaluate`` like Timeline's."""
-
-    def __init__(self, timelines, restarts):
-        self.timelines = timelines
-        self.restarts = restarts
-        self.starts = np.array([t.segments[0].t0_ns for t in timelines], np.int64)
-
-    @property
-    def segments(self):
-        return [s for t in self.timelines for s in t.segments]
-
-    def evaluate(self, t_ns):
-        t = np.asarray(t_ns, np.int64)
-        k = np.searchsorted(self.starts, t, side="right") - 1
-        if t.size and k.min() < 0:
-            raise InputError("bag", f"a message at {int(t[k < 0][0])} ns predates the first servo segment")
-        n = self.timelines[0].n_modes
-        y = np.empty((3 + 2 * n, t.size))
-        for i in np.unique(k):
-            sel = k == i
-            y[:, sel] = self.timelines[i].evaluate(t[sel])[0]
-        return y
+    follower = SegmentFollower.from_model(model)
+    for seg in segments:
+        follower.follow(seg)
+    return follower
 
 
 def check_model(rec: Recording, model) -> None:
@@ -284,17 +240,17 @@ class Reevaluation:
     n_extrapolated: int = 0          # clouds
     n_extrapolated_eta: int = 0      # modal states
     n_unexplained: int = 0           # clouds or modal states equal to neither
-    restarts: int = 0
+    resynchronised: int = 0          # segments whose servo state did not follow on (one missing)
 
 
-def extrapolated_rows(pieces, t_ns: np.ndarray) -> np.ndarray:
+def extrapolated_rows(timeline, t_ns: np.ndarray) -> np.ndarray:
     """Timeline rows at ``t_ns`` from the segment *before* the one in force (its closed form
     continued past its end); NaN where there is no earlier segment."""
-    segs = pieces.segments
+    segs = timeline.segments
     t_ns = np.asarray(t_ns, np.int64)
     starts = np.array([s.t0_ns for s in segs], np.int64)
     k = np.searchsorted(starts, t_ns, side="right") - 1
-    n = pieces.timelines[0].n_modes
+    n = timeline.n_modes
     y = np.full((3 + 2 * n, t_ns.size), np.nan)
     for i in np.unique(k[k >= 1]):
         sel = k == i
@@ -312,25 +268,26 @@ def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return deformed_positions(model.nodes, w, y[0], frame="rep103"), w
 
 
-def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
-    pieces = replay_timeline(unique_segments(rec), model) if pieces is None else pieces
-    out = Reevaluation(restarts=len(pieces.restarts))
+def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None) -> Reevaluation:
+    follower = replay_timeline(unique_segments(rec), model) if follower is None else follower
+    tl = follower.timeline
+    out = Reevaluation(resynchronised=follower.resynchronised)
     n = model.n_modes
     if rec.joint_t_ns.size:
-        y = pieces.evaluate(rec.joint_t_ns)
+        y, _ = tl.evaluate(rec.joint_t_ns)
         out.gamma = float(np.max(np.abs(y[0] - rec.gamma)))
         out.gamma_dot = float(np.nanmax(np.abs(y[1] - rec.gamma_dot)))
     def largest(d, keep):
         return float(np.max(d[keep])) if np.any(keep) else math.nan
 
     if rec.modal_t_ns.size:
-        y = pieces.evaluate(rec.modal_t_ns)
+        y, _ = tl.evaluate(rec.modal_t_ns)
         d = np.abs(y[3:3 + n].T - rec.eta).max(axis=1)
         scale = max(float(np.max(np.abs(rec.eta))), 1e-300)
         off = d > ETA_TOL * scale
         extrap = np.zeros_like(off)
         if np.any(off):
-            ye = extrapolated_rows(pieces, rec.modal_t_ns[off])
+            ye = extrapolated_rows(tl, rec.modal_t_ns[off])
             de = np.abs(ye[3:3 + n].T - rec.eta[off]).max(axis=1)
             extrap[off] = de <= ETA_TOL * scale          # NaN (no earlier segment) compares False
         out.eta, out.eta_rel = float(np.max(d)), float(np.max(d)) / scale
@@ -338,14 +295,14 @@ def reevaluate(rec: Recording, model, pieces=None) -> Reevaluation:
         out.n_extrapolated_eta = int(np.sum(extrap))
         out.n_unexplained += int(np.sum(off & ~extrap))
     if rec.points_t_ns.size:
-        y = pieces.evaluate(rec.points_t_ns)
+        y, _ = tl.evaluate(rec.points_t_ns)
         xyz, w = closed_form_points(model, y)
         dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
         dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
         off = dx > POINT_TOL
         extrap = np.zeros_like(off)
         if np.any(off):
-            ye = extrapolated_rows(pieces, rec.points_t_ns[off])
+            ye = extrapolated_rows(tl, rec.points_t_ns[off])
             ok = ~np.isnan(ye[0])
             xe, _ = closed_form_points(model, np.nan_to_num(ye))
             de = np.abs(xe - rec.points[off, :, :3]).max(axis=(1, 2))
@@ -372,7 +329,7 @@ def sample_nodes(model) -> Dict[str, int]:
 def scenario_start_ns(segments: Sequence) -> int:
     """t0 of the first commanded segment (the first that is not the servo's initial hold at rest)."""
     for seg in segments:
-        if not _starts_at_rest(seg):
+        if not starts_at_rest(seg):
             return int(seg.t0_ns)
     return int(segments[0].t0_ns) if segments else 0
 
@@ -630,8 +587,7 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     out = _writable_dir(out_dir)
     check_model(rec, model)
     segments = unique_segments(rec)
-    pieces = replay_timeline(segments, model)
-    reev = reevaluate(rec, model, pieces)
+    reev = reevaluate(rec, model, replay_timeline(segments, model))
     nodes = sample_nodes(model)
     t_ref = scenario_start_ns(segments)
     files = [plot_flap_angle(rec, segments, t_ref, out / "demo_flap_angle.png")]
@@ -688,7 +644,7 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
             lines.append(f"| {name} | {a.nodes[name]} | {_mm(w)} | {t:.3f} |")
     lines += ["", "## Re-evaluation: recorded vs closed form at the recorded stamps", "",
               "Largest |recorded − closed form| (timeline replayed from the recorded `servo/segment`"
-              f" messages; {r.restarts} restart(s)):", "",
+              f" messages; {r.resynchronised} re-synchronised):", "",
               f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
               f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
               f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",

@@ -299,3 +299,38 @@ def modal_model_for(cfg, cache_dir=None) -> ModalModel:
     except OSError:
         pass  # an unwritable cache is not an error: the model is still correct
     return model
+
+
+def wing_modal_model(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
+                          modal_damping: Sequence[float] = (0.07,), cache_dir: str = "") -> ModalModel:
+    """The modal model that drives wing/points (wing_node, efw analyze, efw demo): the first ``n_modes`` modes of ``modes_file`` (.npz or a
+    CalculiX result) or of the FEM solve of ``wing_config`` (default: the installed
+    config/rrs_wing.yaml; cached), with damping ``modal_damping`` (one value or one per mode).
+    Bad input raises InputError naming the parameter."""
+    from .wing_config import Modes, installed_config, load_wing_config
+    if wing_config and modes_file:
+        raise InputError("modes_file", "give either wing_config or modes_file, not both")
+    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
+        raise InputError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
+    if modes_file:
+        model = load_modal_model(modes_file)
+        if model.shapes is None or model.nodes is None:
+            raise InputError("modes_file", f"{modes_file} has no mode shapes and nodes; wing/points needs them "
+                                           "(a frequency table cannot drive wing_node)")
+        if n_modes > model.n_modes:
+            raise InputError("n_modes", f"{n_modes} requested but {modes_file} holds {model.n_modes} modes")
+    else:
+        cfg = load_wing_config(wing_config or installed_config("rrs_wing.yaml"))
+        if n_modes > cfg.modes.count:
+            cfg = replace(cfg, modes=Modes(count=n_modes, damping=(cfg.modes.damping_per_mode()[0],)))
+        model = modal_model_for(cfg, cache_dir or None)
+        if model.shapes is None or model.nodes is None:
+            raise InputError("wing_config", "the FEM model came without mode shapes")
+    model = model.truncated(n_modes)
+    z = [float(v) for v in modal_damping]
+    if len(z) not in (1, n_modes):
+        raise InputError("modal_damping", f"give one value or {n_modes} (one per mode), got {len(z)}")
+    for i, v in enumerate(z):
+        if not (math.isfinite(v) and 0.0 <= v < 1.0):
+            raise InputError(f"modal_damping[{i}]", f"must be in [0, 1), got {v}")
+    return model.with_damping(z[0] if len(z) == 1 else z)

@@ -21,7 +21,7 @@ from typing import List
 
 import numpy as np
 
-from .errors import InputError, require_array
+from .errors import require_array
 
 
 def servo_gain(omega, omega_c, zeta_c) -> np.ndarray:

@@ -220,3 +220,70 @@ class Timeline:
             seg = self._segments[i]
             y[:, sel] = seg.response.evaluate((t[sel] - np.int64(seg.t0_ns)) * NS)
         return y, t
+
+
+# -- following a servo's published segments ----------------------------------------------------------
+#: a published segment's (γ0, γ̇0) and the follower's own state at its t0 agree to these
+#: (relative to 1 + |value|): rounding only; beyond them a segment was missed
+GAMMA_TOL = 1e-9        # rad
+GAMMA_DOT_TOL = 1e-7    # rad/s
+
+STARTED = "started"                  # the first segment: modes at rest from its t0
+NOT_AT_REST = "not_at_rest"          # ... and the servo was not at rest there: η before it unknown
+TRUNCATED = "truncated"              # older than the newest (clock went back): history cut there
+RESTARTED = "restarted"              # older than the kept history: new timeline, modes at rest
+RESYNCHRONISED = "resynchronised"    # γ0, γ̇0 differ from the follower's: taken from the segment
+
+
+def starts_at_rest(seg) -> bool:
+    """True if the servo is at rest at the segment's start and holds there (its initial segment)."""
+    c = seg.command
+    return seg.gamma_dot0 == 0.0 and c.is_constant and c.constant_value == seg.gamma0
+
+
+class SegmentFollower:
+    """One Timeline of a wing's modes fed by a servo's published segments (anything with t0_ns,
+    command, servo, gamma0, gamma_dot0): what ``wing_node`` does live and the bag analysis does
+    offline, so both chain the same way.
+
+    Each segment continues the timeline at its t0 from the modal state there and the servo state
+    the segment carries (equal to the follower's own to rounding, unless a segment was missed:
+    then it re-synchronises γ, γ̇). A segment older than the newest one (the servo's clock went
+    back) truncates the history there first; one older than the kept history starts afresh with
+    the modes at rest. ``follow`` returns the events (the constants above) for the caller to log."""
+
+    def __init__(self, omega, zeta, gim, max_segments: Optional[int] = None):
+        self.omega, self.zeta, self.gim = omega, zeta, gim
+        self.max_segments = max_segments
+        self.timeline: Optional[Timeline] = None
+        self.resynchronised = 0
+
+    @classmethod
+    def from_model(cls, model, max_segments: Optional[int] = None) -> "SegmentFollower":
+        return cls(model.omega, model.zeta, model.gim, max_segments)
+
+    def restart(self, t0_ns: int, servo: Servo, command: FlapCommand, gamma0: float, gamma_dot0: float) -> Timeline:
+        """A new timeline from ``t0_ns`` holding ``command``, servo state (γ0, γ̇0), modes at rest."""
+        self.timeline = Timeline(servo, self.omega, self.zeta, self.gim, t0_ns=t0_ns, gamma0=gamma0,
+                                 gamma_dot0=gamma_dot0, initial_command=command, max_segments=self.max_segments)
+        return self.timeline
+
+    def follow(self, seg) -> tuple:
+        tl = self.timeline
+        if tl is None:
+            self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
+            return (STARTED,) if starts_at_rest(seg) else (STARTED, NOT_AT_REST)
+        events = ()
+        if seg.t0_ns < tl.last.t0_ns:
+            if seg.t0_ns < tl.start_ns:
+                self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
+                return (RESTARTED,)
+            tl.truncate(seg.t0_ns)
+            events = (TRUNCATED,)
+        st = tl.state(seg.t0_ns)
+        if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
+                and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
+            self.resynchronised += 1
+            events += (RESYNCHRONISED,)
+        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
+        return events

@@ -11,11 +11,8 @@ frames: docs/nodes.md.
 """
 from __future__ import annotations
 
-import math
 import sys
 from collections import deque
-from dataclasses import replace
-from typing import Optional, Sequence
 
 import numpy as np
 from rclpy.node import Node
@@ -24,59 +21,15 @@ from std_msgs.msg import Float64MultiArray
 
 from .errors import InputError
 from .kinematics import deformed_positions, elastic_displacement
-from .modal_model import ModalModel, load_modal_model, modal_model_for
+from .modal_model import wing_modal_model
 from .node_params import declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
 from .servo import FlapCommand
-from .timeline import Timeline
-from .wing_config import Modes, installed_config, load_wing_config
+from .timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 
 NODE_NAME = "wing_node"
-DEFAULT_WING = "rrs_wing.yaml"
-GAMMA_TOL = 1e-9  # rad: a segment's γ0 and the node's own γ at t0 must agree to this
-GAMMA_DOT_TOL = 1e-7  # rad/s
 HISTORY = 512  # segments kept: late samples (0.25 s of SampleGrid catch-up) and a clock jump back use them
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
-
-
-def model_from_parameters(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
-                          modal_damping: Sequence[float] = (0.07,), cache_dir: str = "") -> ModalModel:
-    """The wing node's modal model: the first ``n_modes`` modes of ``modes_file`` (.npz or a
-    CalculiX result) or of the FEM solve of ``wing_config`` (default: the installed
-    config/rrs_wing.yaml; cached), with damping ``modal_damping`` (one value or one per mode).
-    Bad input raises InputError naming the parameter."""
-    if wing_config and modes_file:
-        raise InputError("modes_file", "give either wing_config or modes_file, not both")
-    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
-        raise InputError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
-    if modes_file:
-        model = load_modal_model(modes_file)
-        if model.shapes is None or model.nodes is None:
-            raise InputError("modes_file", f"{modes_file} has no mode shapes and nodes; wing/points needs them "
-                                           "(a frequency table cannot drive wing_node)")
-        if n_modes > model.n_modes:
-            raise InputError("n_modes", f"{n_modes} requested but {modes_file} holds {model.n_modes} modes")
-    else:
-        cfg = load_wing_config(wing_config or installed_config(DEFAULT_WING))
-        if n_modes > cfg.modes.count:
-            cfg = replace(cfg, modes=Modes(count=n_modes, damping=(cfg.modes.damping_per_mode()[0],)))
-        model = modal_model_for(cfg, cache_dir or None)
-        if model.shapes is None or model.nodes is None:
-            raise InputError("wing_config", "the FEM model came without mode shapes")
-    model = model.truncated(n_modes)
-    z = [float(v) for v in modal_damping]
-    if len(z) not in (1, n_modes):
-        raise InputError("modal_damping", f"give one value or {n_modes} (one per mode), got {len(z)}")
-    for i, v in enumerate(z):
-        if not (math.isfinite(v) and 0.0 <= v < 1.0):
-            raise InputError(f"modal_damping[{i}]", f"must be in [0, 1), got {v}")
-    return model.with_damping(z[0] if len(z) == 1 else z)
-
-
-def _starts_at_rest(seg) -> bool:
-    """True if the servo is at rest at t0 and holds there (the servo's initial segment)."""
-    c = seg.command
-    return seg.gamma_dot0 == 0.0 and c.is_constant and c.constant_value == seg.gamma0
 
 
 class WingNode(Node):
@@ -108,18 +61,17 @@ class WingNode(Node):
         points_qos = output_qos(p["points_qos"])  # validates the name
         if not p["frame_id"]:
             raise InputError("frame_id", "must not be empty")
-        model = model_from_parameters(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"],
+        model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"],
                                       p["cache_dir"])
         self._model = model
         self._shapes = np.ascontiguousarray(model.shapes)
         self._nodes = np.ascontiguousarray(model.nodes)
         self._frame_id = p["frame_id"]
         self._mode_names = tuple(f"mode_{r + 1}" for r in range(model.n_modes))
-        self._timeline: Optional[Timeline] = None
+        self._follower = SegmentFollower.from_model(model, max_segments=HISTORY)
         self._last_ns = -1  # newest evaluation time
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
-        self.resynchronised = 0  # segments whose servo state disagreed with the wing's (one was missed)
 
         self._points_pub = self.create_publisher(PointCloud2, "wing/points", points_qos)
         self._modal_pub = self.create_publisher(JointState, "wing/modal_state",
@@ -133,12 +85,10 @@ class WingNode(Node):
             f"publishing at {p['publish_rate_hz']} Hz once {p['segment_topic']} arrives")
 
     # -- timeline ------------------------------------------------------------------------------
-    def _new_timeline(self, t0_ns, servo, command, gamma0, gamma_dot0) -> Timeline:
-        """A Timeline from t0_ns with the modes at rest."""
-        m = self._model
-        self._timeline = Timeline(servo, m.omega, m.zeta, m.gim, t0_ns=t0_ns, gamma0=gamma0, gamma_dot0=gamma_dot0,
-                                  initial_command=command, max_segments=HISTORY)
-        return self._timeline
+    @property
+    def resynchronised(self) -> int:
+        """Segments whose servo state disagreed with the wing's (one was missed)."""
+        return self._follower.resynchronised
 
     def _on_segment(self, msg):
         try:
@@ -152,43 +102,30 @@ class WingNode(Node):
             self._apply(self._pending.popleft())
 
     def _apply(self, seg):
-        """Chain ``seg`` into the one Timeline: from the modal state the wing has at its t0 and the
-        servo state the segment carries (equal to the wing's own to rounding unless a segment was
-        missed). A segment older than the current one (the servo's clock went back) truncates the
-        history there first; older than the kept history, the wing restarts from it, modes at rest."""
+        """Chain ``seg`` into the one Timeline (``timeline.SegmentFollower``) and log what that took."""
         log = self.get_logger()
-        tl = self._timeline
-        if tl is None:
-            self._new_timeline(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
-            if not _starts_at_rest(seg):
-                log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
-                            "is unknown, starting the modes at rest")
-            return
-        if seg.t0_ns < tl.last.t0_ns:
-            if seg.t0_ns < tl.start_ns:
-                log.warning(f"segment t0={seg.t0_ns} ns is older than the kept history (from {tl.start_ns} ns; clock "
-                            "jumped back?): restarting from it with the modes at rest")
-                self._new_timeline(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
-                return
-            log.warning(f"segment t0={seg.t0_ns} ns is older than the current one ({tl.last.t0_ns} ns; clock jumped "
-                        "back?): continuing from the history's state there", throttle_duration_sec=1.0)
-            tl.truncate(seg.t0_ns)
-        st = tl.state(seg.t0_ns)
-        if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
-                and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
-            self.resynchronised += 1
-            log.warning(f"segment t0={seg.t0_ns} ns starts at γ={seg.gamma0!r}, γ̇={seg.gamma_dot0!r} but this node has "
-                        f"γ={float(st.gamma)!r}, γ̇={float(st.gamma_dot)!r} there (a segment was missed?): "
-                        f"taking the servo state from the segment ({self.resynchronised} so far)",
-                        throttle_duration_sec=1.0)
-        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
+        tl = self._follower.timeline
+        events = self._follower.follow(seg)
+        if NOT_AT_REST in events:
+            log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
+                        "is unknown, starting the modes at rest")
+        if RESTARTED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns is older than the kept history (from {tl.start_ns} ns; clock "
+                        "jumped back?): restarting from it with the modes at rest")
+        if TRUNCATED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns is older than the current one (clock jumped back?): "
+                        "continuing from the history's state there", throttle_duration_sec=1.0)
+        if RESYNCHRONISED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns starts at γ={seg.gamma0!r}, γ̇={seg.gamma_dot0!r}, not where this "
+                        "node's servo state was (a segment was missed?): taking the servo state from the segment "
+                        f"({self.resynchronised} so far)", throttle_duration_sec=1.0)
 
     def _jump_back(self, now: int) -> None:
         """The clock went back to ``now``: the state there is the kept history's (the segment in
         force continues until the servo's next one); before the kept history the wing restarts at
         rest, holding the input angle its last command had at the last time (the servo does the
         same and publishes it)."""
-        tl = self._timeline
+        tl = self._follower.timeline
         if now >= tl.start_ns:
             tl.truncate(now)
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns: continuing from the "
@@ -198,13 +135,13 @@ class WingNode(Node):
             angle = float(last.command.angle((max(self._last_ns, last.t0_ns) - last.t0_ns) * 1e-9))
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns, before the kept history "
                                       f"(from {tl.start_ns} ns): restarting at rest holding γ={angle:.6g} rad")
-            self._new_timeline(now, last.servo, FlapCommand.hold(angle), angle, 0.0)
+            self._follower.restart(now, last.servo, FlapCommand.hold(angle), angle, 0.0)
         self._grid.restart(now)
 
     # -- output --------------------------------------------------------------------------------
     def _tick(self):
         self._apply_pending()
-        if self._timeline is None:
+        if self._follower.timeline is None:
             return
         now = int(self.get_clock().now().nanoseconds)
         if now < self._last_ns:
@@ -212,7 +149,7 @@ class WingNode(Node):
         self._last_ns = now
         for t in self._grid.due(now):
             try:
-                st = self._timeline.state(t)
+                st = self._follower.timeline.state(t)
             except InputError as exc:  # before the first segment or the kept history: nothing to publish
                 if self._published:
                     self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)

@@ -151,7 +151,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     a = ba.analyze(bag, tmp_path / "out2", model, gif=False)
     assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
     assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
-    assert a.reevaluation.restarts == 0
+    assert a.reevaluation.resynchronised == 0
     assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
     assert a.recording.counts[f"{ns}/wing/points"] == tp.size
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]

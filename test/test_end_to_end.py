@@ -114,7 +114,7 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     # previous segment: every cloud equals the final history's closed form or that extrapolation
     dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
     dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
-    ye = ba.extrapolated_rows(ba.replay_timeline(ba.unique_segments(rec), model), rec.points_t_ns)
+    ye = ba.extrapolated_rows(ba.replay_timeline(ba.unique_segments(rec), model).timeline, rec.points_t_ns)
     we = elastic_displacement(model.shapes, np.nan_to_num(ye[3:3 + model.n_modes]))
     xe = deformed_positions(model.nodes, we, np.nan_to_num(ye[0]), frame="rep103")
     dxe = np.abs(xe - rec.points[:, :, :3]).max(axis=(1, 2))

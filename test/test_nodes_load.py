@@ -6,13 +6,12 @@ follows the last segment exactly."""
 import time
 
 import numpy as np
-import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.ros_messages import decode_segment, stamp_ns
-from efw_ros.wing_node import model_from_parameters
+from efw_ros.modal_model import wing_modal_model
 from nodetools import RosHarness, reference_timeline, start_node
 
 SEGMENT_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -103,7 +102,7 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
         assert len(late) >= 20
         t = np.array([stamp_ns(m.header.stamp) for m in late], dtype=np.int64)
         np.testing.assert_allclose([m.position[0] for m in late], tl.state(t).gamma, rtol=0, atol=1e-9)
-        model = model_from_parameters(cache_dir=str(tmp_path))
+        model = wing_modal_model(cache_dir=str(tmp_path))
         full = reference_timeline(all_segs, model, max_segments=1000)   # seconds: new frequencies need new plans
         # the wing's last messages (it may have lagged behind the servo's burst; by now it has caught up)
         time.sleep(0.5)

@@ -383,3 +383,74 @@ def test_servo_only_timeline_without_modes():
     exact = HOLD.offset - np.exp(-zc * wc * tau) * HOLD.offset / math.sqrt(1 - zc * zc) * np.sin(wd * tau + psi)
     assert np.abs(s.gamma - exact).max() < 1e-16
     assert tl.state(500_000_000).gamma == 0.0
+
+
+def _servo_segments():
+    """A servo's segments as servo_node publishes them: sine from rest, hold at 0.3 s, 2 Hz sine
+    at 0.6 s (servo-only timeline)."""
+    servo = Timeline(SERVO, [], [], [], initial_command=SINE)
+    servo.command(300_000_000, HOLD)
+    servo.command(600_000_000, FlapCommand.sine(0.2, 2.0, offset=0.1))
+    return servo.segments
+
+
+def test_follower_chains_published_segments_vs_integration():
+    """SegmentFollower (wing_node and the bag replay): all segments → the full history; the
+    middle one missing → the third re-synchronises γ, γ̇ and η carries over (vs integration)."""
+    from efw_ros.timeline import NOT_AT_REST, RESYNCHRONISED, STARTED, SegmentFollower
+    segs = _servo_segments()
+    fol = SegmentFollower(OMEGA, 0.07, GIM)
+    # a sine's first segment from γ = γ̇ = 0: the servo may have moved before, so η there is unknown
+    assert fol.follow(segs[0]) == (STARTED, NOT_AT_REST)
+    # servo_node's first segment (holding its initial angle at rest): nothing unknown
+    assert SegmentFollower(OMEGA, 0.07, GIM).follow(Timeline(SERVO, [], [], []).segments[0]) == (STARTED,)
+    assert fol.follow(segs[1]) == () and fol.follow(segs[2]) == () and fol.resynchronised == 0
+    t = np.linspace(0, 1_000_000_000, 201).round().astype(np.int64)
+    full = fol.timeline.evaluate(t)[0]
+    edges = [0, 300_000_000, 600_000_000, 1_000_000_000]
+    cmds = [SINE, HOLD, segs[2].command]
+    x = np.zeros(22)
+    refs = []
+    for k in range(3):
+        sel = (t >= edges[k]) & ((t < edges[k + 1]) | (k == 2))
+        c, t0 = cmds[k], edges[k] * 1e-9
+        ref, x = integrate_segment(lambda tt, c=c, t0=t0: c.angle(tt - t0), t0, edges[k + 1] * 1e-9, x, t[sel] * 1e-9)
+        refs.append(ref)
+    ref = np.hstack(refs)
+    ok = np.abs(ref).max(axis=1) > 0
+    assert (np.abs(full - ref).max(axis=1)[ok] / np.abs(ref).max(axis=1)[ok]).max() <= 1e-9
+
+    missed = SegmentFollower(OMEGA, 0.07, GIM)
+    missed.follow(segs[0])
+    assert missed.follow(segs[2]) == (RESYNCHRONISED,) and missed.resynchronised == 1
+    ref1, x = integrate_segment(lambda tt: SINE.angle(tt), 0.0, 0.6, np.zeros(22), t[t < 600_000_000] * 1e-9)
+    x = x.copy()
+    x[:2] = segs[2].gamma0, segs[2].gamma_dot0                 # the servo's published state
+    c = segs[2].command
+    ref2, _ = integrate_segment(lambda tt: c.angle(tt - 0.6), 0.6, 1.0, x, t[t >= 600_000_000] * 1e-9)
+    ref = np.hstack([ref1, ref2])
+    got = missed.timeline.evaluate(t)[0]
+    assert (np.abs(got - ref).max(axis=1)[ok] / np.abs(ref).max(axis=1)[ok]).max() <= 1e-9
+
+    late = SegmentFollower(OMEGA, 0.07, GIM)
+    assert late.follow(segs[1]) == (STARTED, NOT_AT_REST)      # joined late: η before it unknown
+    assert np.all(late.timeline.state(300_000_000).eta == 0.0)
+
+
+def test_follower_clock_jump_back_truncates_or_restarts():
+    from efw_ros.timeline import RESTARTED, TRUNCATED, SegmentFollower
+    segs = _servo_segments()
+    fol = SegmentFollower(OMEGA, 0.07, GIM)
+    for s in segs:
+        fol.follow(s)
+    before = fol.timeline.state(np.array([350_000_000, 450_000_000]))
+    # the servo's clock went back to 0.4 s and it republishes the segment in force (the hold)
+    again = Timeline(SERVO, [], [], [], initial_command=SINE)
+    again.command(300_000_000, HOLD)
+    assert fol.follow(again.segments[1]) == (TRUNCATED,)
+    assert len(fol.timeline.segments) == 2
+    after = fol.timeline.state(np.array([350_000_000, 450_000_000]))
+    assert np.array_equal(after.eta, before.eta) and np.array_equal(after.gamma, before.gamma)
+    early = Timeline(SERVO, [], [], [], t0_ns=-5, initial_command=HOLD).segments[0]
+    assert fol.follow(early) == (RESTARTED,)
+    assert fol.timeline.start_ns == -5 and np.all(fol.timeline.state(-5).eta == 0.0)

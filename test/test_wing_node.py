@@ -15,7 +15,7 @@ from efw_ros.kinematics import deformed_positions, elastic_displacement
 from efw_ros.modal_model import load_modal_model
 from efw_ros.ros_messages import cloud_array, decode_segment, stamp_ns
 from efw_ros.servo import FlapCommand
-from efw_ros.wing_node import model_from_parameters
+from efw_ros.modal_model import wing_modal_model
 from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -31,7 +31,7 @@ def cache_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def model(cache_dir):
     """The default wing's model as the node builds it (FEM solve of config/rrs_wing.yaml, cached)."""
-    return model_from_parameters(cache_dir=cache_dir)
+    return wing_modal_model(cache_dir=cache_dir)
 
 
 class Rig:

@@ -20,13 +20,13 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..bag_analysis import analyze, read_bag
-    from ..wing_node import model_from_parameters
+    from ..modal_model import wing_modal_model
 
     rec = read_bag(args.bag)
     n_modes = args.n_modes
     if n_modes is None:
         n_modes = int(rec.eta.shape[1]) if rec.eta.size else 10
-    model = model_from_parameters(args.config or "", args.modes or "", n_modes, args.damping, args.cache_dir)
+    model = wing_modal_model(args.config or "", args.modes or "", n_modes, args.damping, args.cache_dir)
     label = args.modes or args.config or "installed rrs_wing.yaml (FEM)"
     result = analyze(rec, args.out, model, gif=not args.no_gif, model_label=label)
     k, r = result.key, result.reevaluation

@@ -121,7 +121,7 @@ def run(args) -> int:
     from ..modal_model import default_cache_dir, modal_model_for
     from ..scenario import load_scenario
     from ..wing_config import installed_config, load_wing_config
-    from ..wing_node import model_from_parameters
+    from ..modal_model import wing_modal_model
 
     t_start = time.monotonic()
 
@@ -217,7 +217,7 @@ def run(args) -> int:
             p.stop()
         say("nodes stopped; analysing the bag")
         n_modes = cfg.modes.count
-        model = model_from_parameters(str(wing_path), "", n_modes, damping, cache_dir)
+        model = wing_modal_model(str(wing_path), "", n_modes, damping, cache_dir)
         result = analyze(bag, out, model, gif=not args.no_gif, model_label=wing_path.name)
         k, r = result.key, result.reevaluation
         say("done")

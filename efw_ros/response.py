@@ -36,32 +36,12 @@ from typing import List, Optional
 import numpy as np
 from scipy.linalg import lapack, matrix_balance, schur
 
-from .errors import InputError, require_finite
+from .errors import InputError, require_array, require_finite
 from .servo import FlapCommand, Servo, require_command, require_servo
 
 ROW_GAMMA, ROW_GAMMA_DOT, ROW_GAMMA_DDOT = 0, 1, 2
 #: poles closer than CLUSTER_TOL·max(1, |λ_i|, |λ_j|) [rad/s] are treated as one cluster block
 CLUSTER_TOL = 3e-2
-
-
-def _float_vector(field: str, value, n: Optional[int], *, nonnegative=False, positive=False) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field, f"expected numbers, got {value!r}") from None
-    if a.ndim == 0 and n is not None:
-        a = np.full(n, float(a))
-    if a.ndim != 1:
-        raise InputError(field, f"expected a 1-D array, got shape {a.shape}")
-    if n is not None and a.shape[0] != n:
-        raise InputError(field, f"expected {n} values (one per mode), got {a.shape[0]}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(field, "must be finite")
-    if nonnegative and not np.all(a >= 0):
-        raise InputError(field, "must be >= 0")
-    if positive and not np.all(a > 0):
-        raise InputError(field, "must be > 0")
-    return a
 
 
 # -- spectral form of e^{Aτ} ------------------------------------------------------------------------
@@ -511,12 +491,12 @@ class SegmentResponse:
                  gamma_dot0: float = 0.0, omega=(), zeta=0.0, gim=None, eta0=None, eta_dot0=None,
                  *, generalised_force_coeff=None):
         self.command = require_command("command", command)
-        self.omega = _float_vector("omega", omega, None, positive=True)
+        self.omega = require_array("omega", omega, None, positive=True)
         n = self.omega.shape[0]
-        self.zeta = _float_vector("zeta", zeta, n, nonnegative=True)
+        self.zeta = require_array("zeta", zeta, n, broadcast=True, nonnegative=True)
         self.force_mode = generalised_force_coeff is not None
         if self.force_mode:
-            coupling = _float_vector("generalised_force_coeff", generalised_force_coeff, n)
+            coupling = require_array("generalised_force_coeff", generalised_force_coeff, n, broadcast=True)
             self.servo = None
             self.gim = None
             self.gamma0 = self.gamma_dot0 = 0.0
@@ -524,12 +504,12 @@ class SegmentResponse:
             self.servo = require_servo("servo", servo)
             if gim is None:
                 raise InputError("gim", "needed (one Γ_r per mode) unless generalised_force_coeff is given")
-            coupling = self.gim = _float_vector("gim", gim, n)
+            coupling = self.gim = require_array("gim", gim, n, broadcast=True)
             self.gamma0 = require_finite("gamma0", gamma0)
             self.gamma_dot0 = require_finite("gamma_dot0", gamma_dot0)
         self.coupling = coupling
-        self.eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
-        self.eta_dot0 = np.zeros(n) if eta_dot0 is None else _float_vector("eta_dot0", eta_dot0, n)
+        self.eta0 = np.zeros(n) if eta0 is None else require_array("eta0", eta0, n, broadcast=True)
+        self.eta_dot0 = np.zeros(n) if eta_dot0 is None else require_array("eta_dot0", eta_dot0, n, broadcast=True)
         self._setup(model_key(self.omega, self.zeta, coupling))
 
     @classmethod

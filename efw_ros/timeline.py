@@ -12,8 +12,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from .errors import InputError, require_finite
-from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, _float_vector, model_key
+from .errors import InputError, require_array, require_finite
+from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, model_key
 from .servo import FlapCommand, Servo, require_command, require_servo
 
 NS = 1e-9
@@ -64,16 +64,16 @@ class Timeline:
     def __init__(self, servo: Optional[Servo], omega, zeta, gim, *, t0_ns: int = 0, gamma0: float = 0.0,
                  gamma_dot0: float = 0.0, eta0=None, eta_dot0=None, initial_command: Optional[FlapCommand] = None,
                  max_segments: Optional[int] = None, generalised_force_coeff=None):
-        self.omega = _float_vector("omega", omega, None, positive=True)
+        self.omega = require_array("omega", omega, None, positive=True)
         n = self.omega.shape[0]
-        self.zeta = _float_vector("zeta", zeta, n, nonnegative=True)
-        self.force_coeff = None if generalised_force_coeff is None else _float_vector(
-            "generalised_force_coeff", generalised_force_coeff, n)
+        self.zeta = require_array("zeta", zeta, n, broadcast=True, nonnegative=True)
+        self.force_coeff = None if generalised_force_coeff is None else require_array(
+            "generalised_force_coeff", generalised_force_coeff, n, broadcast=True)
         if self.force_coeff is None:
             servo = require_servo("servo", servo)
-            self.gim = _float_vector("gim", gim, n)
+            self.gim = require_array("gim", gim, n, broadcast=True)
         else:
-            self.gim = None if gim is None else _float_vector("gim", gim, n)
+            self.gim = None if gim is None else require_array("gim", gim, n, broadcast=True)
         if max_segments is not None:
             if isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer)) or max_segments < 1:
                 raise InputError("max_segments", f"must be an integer >= 1, got {max_segments!r}")
@@ -84,8 +84,8 @@ class Timeline:
         self._mkey = model_key(self.omega, self.zeta, self._coupling)
         gamma0 = require_finite("gamma0", gamma0)
         cmd = FlapCommand.hold(gamma0) if initial_command is None else require_command("initial_command", initial_command)
-        eta0 = np.zeros(n) if eta0 is None else _float_vector("eta0", eta0, n)
-        eta_dot0 = np.zeros(n) if eta_dot0 is None else _float_vector("eta_dot0", eta_dot0, n)
+        eta0 = np.zeros(n) if eta0 is None else require_array("eta0", eta0, n, broadcast=True)
+        eta_dot0 = np.zeros(n) if eta_dot0 is None else require_array("eta_dot0", eta_dot0, n, broadcast=True)
         self._segments: List[Segment] = []
         self._starts: List[int] = []
         self._dropped = False

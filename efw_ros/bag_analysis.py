@@ -215,7 +215,11 @@ def check_model(rec: Recording, model) -> None:
                                     f"{model.n_modes}: pass --n-modes {rec.eta.shape[1]}")
 
 
-POINT_TOL = 1e-6     # m: a float32 cloud equals a closed form to this (coordinates up to ~0.5 m)
+POINT_TOL = 2e-7     # m: float32 x, y, z equal a closed form to this (a few ulp at ~0.5 m)
+W_TOL = 5e-8         # m: float32 w likewise (|w| below ~0.4 m). Both are checked: a cloud computed a
+                     # fraction of a ms before the segment arrived has x, y, z within ~1e-8 m of the
+                     # new closed form (the absolute motion is continuous to second order: rigid
+                     # rotation and elastic response shift in opposite directions), but not w
 ETA_TOL = 1e-9       # relative to max |η|
 
 
@@ -299,14 +303,15 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         xyz, w = closed_form_points(model, y)
         dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
         dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
-        off = dx > POINT_TOL
+        off = (dx > POINT_TOL) | (dw > W_TOL)
         extrap = np.zeros_like(off)
         if np.any(off):
             ye = extrapolated_rows(tl, rec.points_t_ns[off])
             ok = ~np.isnan(ye[0])
-            xe, _ = closed_form_points(model, np.nan_to_num(ye))
+            xe, we = closed_form_points(model, np.nan_to_num(ye))
             de = np.abs(xe - rec.points[off, :, :3]).max(axis=(1, 2))
-            extrap[off] = ok & (de <= POINT_TOL)
+            dwe = np.abs(we - rec.points[off, :, 3]).max(axis=1)
+            extrap[off] = ok & (de <= POINT_TOL) & (dwe <= W_TOL)
         out.points_xyz, out.points_w = float(np.max(dx)), float(np.max(dw))
         out.points_xyz_settled, out.points_w_settled = largest(dx, ~extrap), largest(dw, ~extrap)
         out.n_extrapolated = int(np.sum(extrap))
@@ -650,7 +655,7 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
               f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",
               f"- {r.n_extrapolated} cloud(s) and {r.n_extrapolated_eta} modal state(s) were evaluated by the wing "
               f"node before a new segment had reached it: they equal the previous segment's closed form "
-              f"continued (to {POINT_TOL:g} m). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
+              f"continued (to {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
               f"w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|",
               f"- messages equal to neither: {r.n_unexplained}", "",
               "## Files", ""]

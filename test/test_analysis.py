@@ -47,11 +47,11 @@ def _header(t_ns, frame=""):
     return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
 
 
-def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=False):
+def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
-    ``stale``: the cloud and modal state 3 ms after the hold command are evaluated from the sine
-    segment continued (what the wing node does before the new segment reaches it)."""
+    ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
+    sine segment continued (what the wing node does before the new segment reaches it)."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -70,12 +70,13 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
                                             velocity=np.array([st.gamma_dot[k]]), effort=np.zeros(0))
         msgs.append(("joint_states", int(t) + 500_000, m))
     tp = np.arange(T0, T0 + int(t_end * 1e9), 10_000_000, dtype=np.int64)
-    if stale:
-        tp = np.sort(np.append(tp, T0 + 803_000_000))
+    if stale is not None:
+        t_stale = T0 + 800_000_000 + int(round(stale * 1e9))
+        tp = np.sort(np.append(tp, t_stale))
     sp = tl.state(tp)
-    if stale:
-        k = int(np.searchsorted(tp, T0 + 803_000_000))
-        y = segs[0].response.evaluate(np.array([0.803]))
+    if stale is not None:
+        k = int(np.searchsorted(tp, t_stale))
+        y = segs[0].response.evaluate(np.array([(t_stale - T0) * 1e-9]))
         sp.gamma[k] = y[0, 0]
         sp.eta[:, k] = y[3:3 + model.n_modes, 0]
         sp.eta_dot[:, k] = y[3 + model.n_modes:, 0]
@@ -168,16 +169,21 @@ def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):
     assert r.n_unexplained == 1 and r.n_extrapolated == 0
 
 
-def test_a_cloud_ahead_of_its_segment_is_recognised(tmp_path, small_wing):
-    """A cloud evaluated from the previous segment continued (3 ms after the command) is told
-    apart: it differs from the final history but equals the extrapolation."""
+@pytest.mark.parametrize("after_s", [3e-3, 3e-4])
+def test_a_cloud_ahead_of_its_segment_is_recognised(tmp_path, small_wing, after_s):
+    """A cloud evaluated from the previous segment continued (3 ms or 0.3 ms after the command) is
+    told apart: it differs from the final history but equals the extrapolation. At 0.3 ms its
+    x, y, z are still within float32 rounding of the new closed form (the absolute motion is
+    continuous to second order), so only w gives it away."""
     _, model, _ = small_wing
     bag = tmp_path / "bag"
-    write_bag(bag, model, stale=True)
+    write_bag(bag, model, stale=after_s)
     r = ba.reevaluate(ba.read_bag(bag), model)
-    assert r.points_xyz > 1e-6                       # the stale cloud differs from the final history
+    assert r.points_w > 1e-7                         # the stale cloud differs from the final history
+    if after_s < 1e-3:
+        assert r.points_xyz < ba.POINT_TOL           # ... in w only
     assert r.n_extrapolated == 1 and r.n_extrapolated_eta == 1 and r.n_unexplained == 0
-    assert r.points_xyz_settled < 1e-7 and r.eta_rel_settled < 1e-10
+    assert r.points_xyz_settled < 1e-7 and r.points_w_settled < 1e-8 and r.eta_rel_settled < 1e-10
 
 
 def _one_line_exit_2(r, word):

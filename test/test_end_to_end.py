@@ -118,13 +118,16 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     we = elastic_displacement(model.shapes, np.nan_to_num(ye[3:3 + model.n_modes]))
     xe = deformed_positions(model.nodes, we, np.nan_to_num(ye[0]), frame="rep103")
     dxe = np.abs(xe - rec.points[:, :, :3]).max(axis=(1, 2))
-    exact = dx < 1e-6                                                    # float32 fields
-    assert np.all(exact | (dxe < 1e-6))
-    assert np.max(dw[exact]) < 1e-7
+    dwe = np.abs(we - rec.points[:, :, 3]).max(axis=1)
+    # float32 fields: a few ulp. Both x, y, z and w are checked: within a ms of a command the stale
+    # cloud's x, y, z are within ~1e-8 m of the new closed form, its w is not
+    exact = (dx < 2e-7) & (dw < 5e-8)
+    assert np.all(exact | ((dxe < 2e-7) & (dwe < 5e-8)))
     assert np.sum(~exact) <= 0.05 * exact.size                           # a few ticks per command at most
     assert np.max(np.abs(w)) > 5e-3                                      # the wing did bend
     r = ba.reevaluate(rec, model)
-    assert r.n_unexplained == 0 and r.n_extrapolated == np.sum(~exact) and r.points_xyz_settled < 1e-6
+    assert r.n_unexplained == 0 and r.n_extrapolated == np.sum(~exact) and r.points_xyz_settled < 2e-7
+    assert r.points_w_settled < 5e-8
     assert r.eta_rel_settled < 1e-9
 
 def test_recorded_gamma_matches_numerical_integration_of_the_servo(run):

@@ -36,5 +36,6 @@ def run(args) -> int:
         print(f"peak elastic displacement {1e3 * k.peak_w:+.3f} mm (node {k.peak_node}) at t = {k.peak_t:.3f} s; "
               f"residual TE tip {1e3 * k.residual_tip_w:+.4f} mm at t = {k.end_t:.2f} s")
     print(f"re-evaluation, largest |recorded - closed form|: gamma {r.gamma:.2e} rad, "
-          f"points xyz {r.points_xyz:.2e} m, w {r.points_w:.2e} m")
+          f"points xyz {r.points_xyz_settled:.2e} m, w {r.points_w_settled:.2e} m "
+          f"({r.n_extrapolated} cloud(s) computed before their segment arrived; {r.n_unexplained} unexplained)")
     return 0

@@ -227,7 +227,8 @@ def run(args) -> int:
         if k is not None:
             print(f"peak elastic displacement {1e3 * k.peak_w:+.2f} mm at node {k.peak_node}, t = {k.peak_t:.2f} s; "
                   f"residual TE tip deflection {1e3 * k.residual_tip_w:+.4f} mm at t = {k.end_t:.2f} s")
-        print(f"recorded vs closed form: gamma {r.gamma:.1e} rad, points {r.points_xyz:.1e} m")
+        print(f"recorded vs closed form: gamma {r.gamma:.1e} rad, points {r.points_xyz_settled:.1e} m, "
+              f"{r.n_unexplained} message(s) unexplained")
         print(f"report: {out / 'report.md'}")
         status = 0
     except KeyboardInterrupt:

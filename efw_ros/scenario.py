@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Optional, Tuple
 
 from .errors import InputError, load_yaml, require_finite
-from .servo import FlapCommand, Servo
+from .servo import FlapCommand, Servo, require_command, require_servo
 
 NS_PER_S = 1_000_000_000
 
@@ -41,8 +41,7 @@ class Scenario:
     t_end: Optional[float] = None
 
     def __post_init__(self):
-        if not isinstance(self.servo, Servo):
-            raise InputError("servo", f"expected a Servo, got {type(self.servo).__name__}")
+        require_servo("servo", self.servo)
         object.__setattr__(self, "initial_angle", require_finite("initial_angle", self.initial_angle))
         cmds = []
         last = -math.inf
@@ -52,8 +51,7 @@ class Scenario:
             except (TypeError, ValueError):
                 raise InputError(f"commands[{i}]", f"expected (t, FlapCommand), got {item!r}") from None
             t = require_finite(f"commands[{i}].t", t, nonnegative=True)
-            if not isinstance(cmd, FlapCommand):
-                raise InputError(f"commands[{i}]", f"expected a FlapCommand, got {type(cmd).__name__}")
+            require_command(f"commands[{i}]", cmd)
             if not t > last:
                 raise InputError(f"commands[{i}].t", f"times must increase strictly ({t} after {last})")
             last = t

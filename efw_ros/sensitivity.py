@@ -24,31 +24,6 @@ import numpy as np
 from .errors import require_array
 
 
-def servo_gain(omega, omega_c, zeta_c) -> np.ndarray:
-    """G(iω) of the servo, Eq. 17 (complex, broadcast)."""
-    w = require_array("omega", omega, vector=False, nonnegative=True)
-    wc = require_array("omega_c", omega_c, vector=False, positive=True)
-    zc = require_array("zeta_c", zeta_c, vector=False, nonnegative=True)
-    return wc ** 2 / (wc ** 2 - w ** 2 + 2j * zc * wc * w)
-
-
-def mode_gain(omega, omega_r, zeta_r) -> np.ndarray:
-    """H_r(iω) = 1/(ω_r² − ω² + 2iζ_rω_rω) of Eq. 9 (complex, broadcast)."""
-    w = require_array("omega", omega, vector=False, nonnegative=True)
-    wr = require_array("omega_r", omega_r, vector=False, positive=True)
-    zr = require_array("zeta_r", zeta_r, vector=False, nonnegative=True)
-    return 1.0 / (wr ** 2 - w ** 2 + 2j * zr * wr * w)
-
-
-def steady_response(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:
-    """Complex steady modal amplitude Γ_r(−ω_f²)G(iω_f)H_r(iω_f)γ_max: η_r = Im(value·e^{iω_f t})."""
-    wf = require_array("omega_f", omega_f, vector=False, positive=True)
-    g = require_array("gim", gim, vector=False)
-    gmax = require_array("gamma_max", gamma_max, vector=False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return g * (-wf ** 2) * servo_gain(wf, omega_c, zeta_c) * mode_gain(wf, omega_r, zeta_r) * gmax
-
-
 def steady_amplitude(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:
     """|A1| of Eq. 43: the steady amplitude of η_r for γ_in = γ_max sin(ω_f t) (broadcast; inf at
     an undamped resonance)."""

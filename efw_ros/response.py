@@ -197,7 +197,6 @@ class _ClusterPlan:
 
     def __init__(self, rows: int, blocks):
         two = [(idx, cl) for idx, cl in blocks if cl[1].shape[0] == 2]
-        self.empty = not blocks
         K = len(two)
         self.k2 = K
         if K:
@@ -584,7 +583,6 @@ class SegmentResponse:
         self._clusters = plan.blocks
         self._cluster_terms = plan.cluster_plan.weights(x) if plan.blocks else None
         self._chunk = plan.chunk
-
 
     # -- evaluation --------------------------------------------------------------------------
     def evaluate(self, tau) -> np.ndarray:

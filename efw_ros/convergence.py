@@ -19,10 +19,8 @@ from typing import Optional
 import numpy as np
 
 from .errors import InputError, require_finite
-from .scenario import load_scenario
+from .scenario import NS_PER_S, load_scenario
 from .wing_config import installed_config
-
-NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)

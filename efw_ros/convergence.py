@@ -19,7 +19,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import InputError, require_finite
-from .scenario import NS_PER_S, load_scenario
+from .scenario import load_scenario, seconds_to_ns
 from .wing_config import installed_config
 
 
@@ -57,8 +57,8 @@ def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Op
     if scenario is None:
         scenario = load_scenario(installed_config("scenario_paper.yaml"))
     sub = model.truncated(n)
-    step = max(1, int(round(dt * NS_PER_S)))
-    t_ns = np.arange(0, int(round(t_end * NS_PER_S)) + 1, step, dtype=np.int64)
+    step = max(1, seconds_to_ns("dt", dt))
+    t_ns = np.arange(0, seconds_to_ns("t_end", t_end) + 1, step, dtype=np.int64)
     eta = scenario.timeline(sub).state(t_ns).eta             # (n, n_t)
     shapes = np.asarray(sub.shapes)                           # (n, n_nodes)
     if node is None:

@@ -337,17 +337,18 @@ def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), 
                   t_glide=4.2, gamma_glide=math.radians(5.0), t_end=10.0, dt=1e-3) -> GlideRestart:
     """The paper's scenario (Table 3 defaults) for ``model`` (omega, zeta, gim), sampled every
     ``dt`` from 0 to ``t_end`` [s]: exact chaining against the paper's two restart readings."""
+    from .scenario import seconds_to_ns
     from .servo import FlapCommand, Servo
     from .timeline import Timeline
 
     t_end = require_finite("t_end", t_end, positive=True)
     dt = require_finite("dt", dt, positive=True)
     t_glide = require_finite("t_glide", t_glide, nonnegative=True)
-    step = max(1, int(round(dt * 1e9)))
-    t_ns = np.arange(0, int(round(t_end * 1e9)) + 1, step, dtype=np.int64)
+    step = max(1, seconds_to_ns("dt", dt))
+    t_ns = np.arange(0, seconds_to_ns("t_end", t_end) + 1, step, dtype=np.int64)
     tl = Timeline(Servo(zeta_c, omega_c), model.omega, model.zeta, model.gim)
     tl.command(0, FlapCommand.sine(gamma_max, frequency_hz))
-    tl.command(int(round(t_glide * 1e9)), FlapCommand.hold(gamma_glide))
+    tl.command(seconds_to_ns("t_glide", t_glide), FlapCommand.hold(gamma_glide))
     s = tl.state(t_ns)
     t = t_ns * 1e-9
     exact = PaperResponse(t=t, gamma=s.gamma, gamma_dot=s.gamma_dot, gamma_ddot=s.gamma_ddot, eta=s.eta.T)

@@ -18,7 +18,7 @@ clamped or pinned) the conforming field has w ≡ 0 along it, so w_x = 0 at both
 whole root edge is clamped (w_y ≡ 0 along it) w_xy = 0 at both ends. An isolated clamped node (the
 default: the leading-edge root point) keeps w_xy free (the rod's twist rate at the root).
 
-Modes: K φ = ω² M φ on the free DOF (``eigenmodes``): dense ``eigh`` of the inverted pencil for a
+Modes: K φ = ω² M φ on the free DOF (``eigenmodes``): dense ``eigh`` for a
 small model (≤ 600 free DOF) or many modes, else ``scipy.sparse.linalg.eigsh`` in shift-invert mode
 with a Rayleigh–Ritz clean-up; either way ΦᵀMΦ = I to round-off. Sign rule: each mode's largest-|w| nodal
 value is positive. Γ_r = φ_rᵀ M r (Eq. 16) with r the rigid rotation about the root axis
@@ -39,7 +39,6 @@ from .errors import InputError
 from .modal_model import ModalModel
 from .wing_config import WingConfig, validate
 
-DOF_NAMES = ("w", "w_x", "w_y", "w_xy")
 W, WX, WY, WXY = range(4)
 DOF_PER_NODE = 4
 

@@ -15,6 +15,9 @@ Parameters:
 
 The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's parameters: start
 servo_node with them (``efw demo`` does).
+
+SIGINT or SIGTERM stops the player at once (rclpy shuts its context down): exit status 130, no
+traceback.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from .errors import InputError
 ANGLE_TOPIC = "flap_angle_cmd"
 SINE_TOPIC = "flap_sine_cmd"
 NS_PER_S = 1_000_000_000
+INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
 
 
 def command_messages(scenario) -> List[Tuple[int, str, list]]:
@@ -81,10 +85,12 @@ def _make_player():
             if self.wait_s <= 0 or self.min_subs <= 0:
                 return True
             deadline = time.monotonic() + self.wait_s
-            while time.monotonic() < deadline:
+            while time.monotonic() < deadline and self.context.ok():
                 if all(self.pubs[t].get_subscription_count() >= self.min_subs for t in used):
                     return True
                 time.sleep(0.01)
+            if not self.context.ok():  # a signal, not a timeout
+                return False
             counts = {t: self.pubs[t].get_subscription_count() for t in used}
             self.get_logger().error(f"timed out after {self.wait_s} s waiting for {self.min_subs} "
                                     f"subscriber(s) on each of {used}: have {counts}")
@@ -93,10 +99,12 @@ def _make_player():
         def play(self) -> int:
             self.get_logger().info(f"playing {self.scenario_path}: {len(self.messages)} command(s)")
             if not self.wait_for_subscribers():
-                return 1
+                return INTERRUPTED if not self.context.ok() else 1
             t_zero = int(self.start_time * NS_PER_S) if self.start_time > 0 else self.now_ns()
             for t_ns, topic, values in self.messages:
                 while True:
+                    if not self.context.ok():  # a signal: rclpy shut the context down
+                        return INTERRUPTED
                     left = t_zero + t_ns - self.now_ns()
                     if left <= 0:
                         break
@@ -130,10 +138,16 @@ def main(args=None) -> int:
         node = _make_player()
         status = node.play()
     except KeyboardInterrupt:
-        status = 130
+        status = INTERRUPTED
     except (InputError, ParameterException, FileNotFoundError) as exc:
         logger.fatal(f"bad parameter: {' '.join(str(exc).split())}")
         status = 2
+    except Exception:
+        # a signal shut the context down between the check and a publish (rcl: "publisher's
+        # context is invalid"): interrupted, not a failure
+        if rclpy.ok():
+            raise
+        status = INTERRUPTED
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,5 +1,6 @@
 """command_player: a scenario YAML onto flap_sine_cmd / flap_angle_cmd at its times, then exit 0."""
 import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -86,3 +87,18 @@ def test_bad_scenario_exits_2(tmp_path, bad, field):
     assert rc == 2
     fatal = [line for line in out.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and field in fatal[0], out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_mid_scenario_exits_130_without_traceback(tmp_path, sig):
+    path = tmp_path / "long.yaml"
+    path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, hold: {angle_deg: 1.0}}\n"
+                    "  - {t: 60.0, hold: {angle_deg: 2.0}}\n")
+    with NodeProcess("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.0}) as p:
+        deadline = time.monotonic() + 30
+        while "t = 0.000 s" not in p.output() and p.alive() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "t = 0.000 s" in p.output(), p.output()
+        rc = p.stop(sig, timeout=10)   # well before the second command at 60 s
+        out = p.output()
+    assert rc == 130 and "Traceback" not in out and "t = 60.000 s" not in out, out

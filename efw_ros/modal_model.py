@@ -74,8 +74,7 @@ class ModalModel:
         if not np.all(omega > 0):
             raise InputError("omega", "natural frequencies must be > 0")
         gim = require_array("gim", self.gim, n)
-        z = np.array(self.zeta, dtype=float) if np.ndim(self.zeta) else np.full(n, float(self.zeta))
-        zeta = require_array("zeta", z, n)
+        zeta = require_array("zeta", self.zeta, n, broadcast=True)
         if not np.all((zeta >= 0) & (zeta < 1)):
             raise InputError("zeta", "modal damping ratios must be in [0, 1)")
         nodes = None
@@ -155,10 +154,7 @@ class ModalModel:
 
     def with_damping(self, zeta: Union[float, Sequence[float]]) -> "ModalModel":
         """The same modes with damping ζ (one value for all modes or one per mode)."""
-        z = np.asarray(zeta, dtype=float)
-        if z.ndim == 0:
-            z = np.full(self.n_modes, float(z))
-        return replace(self, zeta=z)
+        return replace(self, zeta=zeta)
 
     # -- files --------------------------------------------------------------------------------
     def save(self, path) -> Path:

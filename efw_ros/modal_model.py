@@ -79,11 +79,9 @@ class ModalModel:
             raise InputError("zeta", "modal damping ratios must be in [0, 1)")
         nodes = None
         if self.nodes is not None:
-            nodes = np.array(self.nodes, dtype=float)
+            nodes = require_array("nodes", self.nodes, vector=False)
             if nodes.ndim != 2 or nodes.shape[1] != 2 or nodes.shape[0] < 1:
                 raise InputError("nodes", f"expected shape (n_nodes, 2), got {nodes.shape}")
-            if not np.all(np.isfinite(nodes)):
-                raise InputError("nodes", "must be finite")
         elements = None
         if self.elements is not None:
             if nodes is None:
@@ -98,11 +96,9 @@ class ModalModel:
         if self.shapes is not None:
             if nodes is None:
                 raise InputError("shapes", "given without nodes")
-            shapes = np.array(self.shapes, dtype=float)
+            shapes = require_array("shapes", self.shapes, vector=False)
             if shapes.shape != (n, nodes.shape[0]):
                 raise InputError("shapes", f"expected shape (n_modes, n_nodes) = ({n}, {nodes.shape[0]}), got {shapes.shape}")
-            if not np.all(np.isfinite(shapes)):
-                raise InputError("shapes", "must be finite")
         grid = None
         if self.grid is not None:
             g = tuple(int(v) for v in np.asarray(self.grid).ravel())
@@ -237,9 +233,7 @@ def _load_tables(path: Path) -> ModalModel:
             raise InputError(key, f"missing from {path}")
         if not isinstance(data[key], list):
             raise InputError(key, f"expected a list of numbers, got {data[key]!r}")
-    f = require_array("frequencies_hz", data["frequencies_hz"])
-    if not np.all(f > 0):
-        raise InputError("frequencies_hz", "must be > 0")
+    f = require_array("frequencies_hz", data["frequencies_hz"], positive=True)
     gim = require_array("gim_kg_m", data["gim_kg_m"], f.shape[0])
     d = data.get("damping", 0.0)
     zeta = require_array("damping", d if isinstance(d, list) else [d] * f.shape[0], f.shape[0])

@@ -26,10 +26,10 @@ import time
 from typing import List, Tuple
 
 from .errors import InputError
+from .scenario import NS_PER_S, load_scenario
 
 ANGLE_TOPIC = "flap_angle_cmd"
 SINE_TOPIC = "flap_sine_cmd"
-NS_PER_S = 1_000_000_000
 INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
 
 
@@ -54,7 +54,6 @@ def _make_player():
     from std_msgs.msg import Float64, Float64MultiArray
 
     from .node_params import declare, output_qos
-    from .scenario import load_scenario
     from .wing_config import installed_config
 
     class CommandPlayer(Node):
@@ -126,11 +125,13 @@ def main(args=None) -> int:
     import rclpy
     import rclpy.logging
     from rclpy.exceptions import ParameterException
+
+    from .node_params import _one_line
     logger = rclpy.logging.get_logger("command_player")
     try:
         rclpy.init(args=list(sys.argv if args is None else args))
     except Exception as exc:
-        logger.fatal(f"bad ROS arguments: {' '.join(str(exc).split())}")
+        logger.fatal(f"bad ROS arguments: {_one_line(exc)}")
         return 2
     node = None
     status = 0
@@ -140,7 +141,7 @@ def main(args=None) -> int:
     except KeyboardInterrupt:
         status = INTERRUPTED
     except (InputError, ParameterException, FileNotFoundError) as exc:
-        logger.fatal(f"bad parameter: {' '.join(str(exc).split())}")
+        logger.fatal(f"bad parameter: {_one_line(exc)}")
         status = 2
     except Exception:
         # a signal shut the context down between the check and a publish (rcl: "publisher's

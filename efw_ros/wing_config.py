@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Optional, Tuple
@@ -55,17 +56,18 @@ class Rod:
     wall_thickness: Optional[float] = None  # None: solid
 
     @property
+    def _inner_radius(self) -> float:
+        return 0.0 if self.wall_thickness is None else self.radius - self.wall_thickness
+
+    @property
     def area(self) -> float:
-        import math
-        r_in = 0.0 if self.wall_thickness is None else self.radius - self.wall_thickness
-        return math.pi * (self.radius ** 2 - r_in ** 2)
+        """Cross-section area of the circular (tube) section [m²]."""
+        return math.pi * (self.radius ** 2 - self._inner_radius ** 2)
 
     @property
     def second_moment(self) -> float:
         """I of the circular (tube) section about a diameter [m⁴]."""
-        import math
-        r_in = 0.0 if self.wall_thickness is None else self.radius - self.wall_thickness
-        return math.pi / 4.0 * (self.radius ** 4 - r_in ** 4)
+        return math.pi / 4.0 * (self.radius ** 4 - self._inner_radius ** 4)
 
     @property
     def polar_moment(self) -> float:

@@ -38,6 +38,7 @@ from .errors import InputError
 from .modal_model import ModalModel
 from .wing_config import WingConfig
 
+
 def eigenpairs_requested(n_modes: int) -> int:
     """Eigenpairs a deck asks of *FREQUENCY to find ``n_modes`` out-of-plane modes: a margin of
     max(5, n/2) for the in-plane modes in between."""
@@ -436,10 +437,7 @@ def read_frequency_result(path, *, out_of_plane_only: bool = True, damping=0.0,
     h = hashlib.sha256()
     for f in (dat, frd):
         h.update(f.read_bytes())
-    nkeep = int(np.sum(keep))
-    z = np.asarray(damping, dtype=float)
-    zeta = np.full(nkeep, float(z)) if z.ndim == 0 else z
-    return ModalModel(omega=d["omega"][keep], gim=d["gim"][keep], zeta=zeta, nodes=nodes,
+    return ModalModel(omega=d["omega"][keep], gim=d["gim"][keep], zeta=damping, nodes=nodes,
                       elements=elements, shapes=shapes[keep], total_mass=d["total_mass"],
                       inertia_hinge=d["inertia_hinge"], source="calculix",
                       input_digest=h.hexdigest(), grid=grid_t)

@@ -8,8 +8,7 @@ import sys
 from typing import Callable, Optional, Sequence
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException
 from rclpy.exceptions import ParameterException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -18,7 +17,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from .errors import InputError
 
 __all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "run_node",
-           "SampleGrid", "sample_grid", "SetParametersResult"]
+           "SampleGrid", "sample_grid"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,

@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Sequence
 
 from .errors import InputError
-
 from .topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
+
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
 
@@ -132,9 +132,6 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "
             self._check_graph()
             self.create_timer(0.2, self._check_graph)
 
-        def _pubs_of(self, topic):
-            return self.get_publishers_info_by_topic(topic)
-
         def _subscribe(self, topic: str, msgtype: str, reliable: bool, transient_local: bool):
             pkg, _, name = msgtype.split("/")
             cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
@@ -155,7 +152,7 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "
 
         def _check_graph(self):
             for topic in self._wanted:
-                pubs = self._pubs_of(topic)
+                pubs = self.get_publishers_info_by_topic(topic)
                 msgtype = self._efw_types.get(topic)
                 if pubs:
                     found = {p.topic_type for p in pubs}
@@ -229,6 +226,5 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
         bag.close()
         for s, h in previous.items():
             signal.signal(s, h)
-    counts = dict(bag.counts)
-    return counts
+    return dict(bag.counts)
 

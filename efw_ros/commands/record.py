@@ -8,7 +8,8 @@ HELP = "record efw_ros topics into a rosbag2 bag (mcap or sqlite3) until --durat
 
 
 def add_arguments(p) -> None:
-    from ..recorder import EFW_TOPICS, STORAGES
+    from ..recorder import STORAGES
+    from ..topics import EFW_TOPICS
     p.add_argument("topics", nargs="*", metavar="TOPIC",
                    help=f"topics to record (default: {' '.join(EFW_TOPICS)})")
     p.add_argument("--out", "-o", required=True, help="bag directory to create (must not exist)")

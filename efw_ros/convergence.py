@@ -80,7 +80,7 @@ def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Op
 def plot_mode_convergence(result: ModeConvergence, path) -> Path:
     """Two panels: z^E(t) at the node with 1, 2, 3 and all modes; max|z^E| and its relative
     difference to all modes against the mode count (cf. the paper's Fig. 11)."""
-    from .plotting import pyplot
+    from .plotting import pyplot, save_figure
 
     plt = pyplot()
     n = result.z.shape[0]
@@ -109,8 +109,4 @@ def plot_mode_convergence(result: ModeConvergence, path) -> Path:
     c.legend(fontsize=8, loc="center right")
     b.set_title("convergence with the number of modes (cf. Fig. 11)", fontsize=10)
     fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=85)
-    plt.close(fig)
-    return p
+    return save_figure(fig, path, dpi=85)

@@ -361,9 +361,7 @@ def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), 
 def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
     """Three panels γ, γ̈, η_1: exact chaining against the paper's restarts (a ``GlideRestart``,
     or a modal model to compute one with the Table 3 scenario). Returns the PNG path."""
-    from pathlib import Path
-
-    from .plotting import pyplot
+    from .plotting import pyplot, save_figure
 
     res = model_or_result if isinstance(model_or_result, GlideRestart) else glide_restart(model_or_result)
     plt = pyplot()
@@ -386,8 +384,4 @@ def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
     axes[2].set_xlabel("t [s]")
     fig.suptitle(f"Glide switch at {res.t_glide:g} s: the paper's servo restart vs exact chaining", fontsize=10)
     fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=80)
-    plt.close(fig)
-    return p
+    return save_figure(fig, path, dpi=80)

@@ -10,10 +10,20 @@ from .errors import InputError
 
 
 def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+def save_figure(fig, path, dpi=None) -> Path:
+    """Save ``fig`` as ``path`` (parent directories created), close it and return the Path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=dpi)
+    pyplot().close(fig)
+    return p
 
 
 def plot_mode_shapes(model, path, n_modes: int = 6) -> Path:
@@ -51,8 +61,4 @@ def plot_mode_shapes(model, path, n_modes: int = 6) -> Path:
         fig.colorbar(cs, ax=ax, shrink=0.8, label="w [1/√kg]")
     fig.suptitle(f"Mode shapes w (+z up), {model.source} model", fontsize=10)
     fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return save_figure(fig, path, dpi=110)

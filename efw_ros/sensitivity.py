@@ -57,11 +57,10 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     (|A1| at ω_f = ω_r = ω_c over ζ_r) into ``out_dir``; returns the two PNG paths."""
     from matplotlib.colors import LogNorm
 
-    from .plotting import pyplot
+    from .plotting import pyplot, save_figure
 
     plt = pyplot()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     q = np.linspace(0.02, 2.0, 397)
     rho = np.linspace(0.02, 2.0, 397)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
@@ -76,9 +75,7 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
         fig.colorbar(pm, ax=ax, label="|A1| / (|Γ_r| γ_max)")
     fig.suptitle("Steady modal amplitude A1 (Eq. 43), cf. the paper's Fig. 2", fontsize=10)
     fig.tight_layout()
-    p2 = out / "fig2_sensitivity.png"
-    fig.savefig(p2, dpi=90)
-    plt.close(fig)
+    p2 = save_figure(fig, out / "fig2_sensitivity.png", dpi=90)
 
     zr = np.logspace(-3, np.log10(0.99), 200)
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -94,7 +91,5 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    p3 = out / "fig3_sensitivity_resonance.png"
-    fig.savefig(p3, dpi=90)
-    plt.close(fig)
+    p3 = save_figure(fig, out / "fig3_sensitivity_resonance.png", dpi=90)
     return [p2, p3]

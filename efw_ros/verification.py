@@ -133,8 +133,8 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
 
 
 def plot_point_force_check(check: PointForceCheck, path):
-    """Fig. 8: closed form against the full-order transient at point c."""
-    from .plotting import pyplot
+    """Fig. 8: closed form against the full-order transient at point c; returns the PNG path."""
+    from .plotting import pyplot, save_figure
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
     ax.plot(check.t, 1e3 * check.w_full_order, "k-", lw=2.0, label=f"full-order FE transient ({check.n_dof} DOF)")
@@ -147,6 +147,4 @@ def plot_point_force_check(check: PointForceCheck, path):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -157,7 +157,7 @@ def point_cloud(t_ns: int, frame_id: str, xyz, w):
     msg.point_step = POINT_STEP
     msg.row_step = POINT_STEP * n
     data = array.array("B")
-    data.frombytes(buf.tobytes())
+    data.frombytes(memoryview(buf).cast("B"))   # one copy (buf.tobytes() would add a second)
     msg.data = data
     msg.is_dense = True
     return msg

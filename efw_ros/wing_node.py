@@ -61,9 +61,7 @@ class WingNode(Node):
         points_qos = output_qos(p["points_qos"])  # validates the name
         if not p["frame_id"]:
             raise InputError("frame_id", "must not be empty")
-        model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"],
-                                      p["cache_dir"])
-        self._model = model
+        model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"], p["cache_dir"])
         self._shapes = np.ascontiguousarray(model.shapes)
         self._nodes = np.ascontiguousarray(model.nodes)
         self._frame_id = p["frame_id"]

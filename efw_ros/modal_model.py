@@ -292,11 +292,12 @@ def modal_model_for(cfg, cache_dir=None) -> ModalModel:
 
 
 def wing_modal_model(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
-                          modal_damping: Sequence[float] = (0.07,), cache_dir: str = "") -> ModalModel:
-    """The modal model that drives wing/points (wing_node, efw analyze, efw demo): the first ``n_modes`` modes of ``modes_file`` (.npz or a
-    CalculiX result) or of the FEM solve of ``wing_config`` (default: the installed
-    config/rrs_wing.yaml; cached), with damping ``modal_damping`` (one value or one per mode).
-    Bad input raises InputError naming the parameter."""
+                     modal_damping: Sequence[float] = (0.07,), cache_dir: str = "") -> ModalModel:
+    """The modal model that drives wing/points (wing_node, efw analyze, efw demo): the first
+    ``n_modes`` modes of ``modes_file`` (.npz or a CalculiX result) or of the FEM solve of
+    ``wing_config`` (default: the installed config/rrs_wing.yaml; cached), with damping
+    ``modal_damping`` (one value or one per mode). Bad input raises InputError naming the
+    parameter."""
     from .wing_config import Modes, installed_config, load_wing_config
     if wing_config and modes_file:
         raise InputError("modes_file", "give either wing_config or modes_file, not both")

@@ -27,10 +27,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import InputError
-from .timeline import SegmentFollower, starts_at_rest
+from .timeline import NS, SegmentFollower, starts_at_rest
 from .topics import EFW_TOPICS
 
-NS = 1e-9
 MAX_GIF_FRAMES = 100
 PLOT_LEAD_S = 0.5     # histories start this long before the first command (the idle wait is cut)
 VIEW_ELEV, VIEW_AZIM = 12.0, 215.0   # from behind and above the right wing (REP 103: x forward, y left)

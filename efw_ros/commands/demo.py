@@ -118,10 +118,9 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 def run(args) -> int:
     from ..bag_analysis import _writable_dir, analyze
-    from ..modal_model import default_cache_dir, modal_model_for
+    from ..modal_model import default_cache_dir, modal_model_for, wing_modal_model
     from ..scenario import load_scenario
     from ..wing_config import installed_config, load_wing_config
-    from ..modal_model import wing_modal_model
 
     t_start = time.monotonic()
 

@@ -271,7 +271,13 @@ def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return deformed_positions(model.nodes, w, y[0], frame="rep103"), w
 
 
+def _largest(d: np.ndarray, keep: np.ndarray) -> float:
+    return float(np.max(d[keep])) if np.any(keep) else math.nan
+
+
 def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None) -> Reevaluation:
+    """Compare the recorded joint_states, wing/modal_state and wing/points with the closed form of
+    the replayed segments (``follower``, else ``replay_timeline`` of the bag's) at their stamps."""
     follower = replay_timeline(unique_segments(rec), model) if follower is None else follower
     tl = follower.timeline
     out = Reevaluation(resynchronised=follower.resynchronised)
@@ -280,9 +286,6 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         y, _ = tl.evaluate(rec.joint_t_ns)
         out.gamma = float(np.max(np.abs(y[0] - rec.gamma)))
         out.gamma_dot = float(np.nanmax(np.abs(y[1] - rec.gamma_dot)))
-    def largest(d, keep):
-        return float(np.max(d[keep])) if np.any(keep) else math.nan
-
     if rec.modal_t_ns.size:
         y, _ = tl.evaluate(rec.modal_t_ns)
         d = np.abs(y[3:3 + n].T - rec.eta).max(axis=1)
@@ -294,7 +297,7 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
             de = np.abs(ye[3:3 + n].T - rec.eta[off]).max(axis=1)
             extrap[off] = de <= ETA_TOL * scale          # NaN (no earlier segment) compares False
         out.eta, out.eta_rel = float(np.max(d)), float(np.max(d)) / scale
-        out.eta_rel_settled = largest(d, ~extrap) / scale
+        out.eta_rel_settled = _largest(d, ~extrap) / scale
         out.n_extrapolated_eta = int(np.sum(extrap))
         out.n_unexplained += int(np.sum(off & ~extrap))
     if rec.points_t_ns.size:
@@ -312,7 +315,7 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
             dwe = np.abs(we - rec.points[off, :, 3]).max(axis=1)
             extrap[off] = ok & (de <= POINT_TOL) & (dwe <= W_TOL)
         out.points_xyz, out.points_w = float(np.max(dx)), float(np.max(dw))
-        out.points_xyz_settled, out.points_w_settled = largest(dx, ~extrap), largest(dw, ~extrap)
+        out.points_xyz_settled, out.points_w_settled = _largest(dx, ~extrap), _largest(dw, ~extrap)
         out.n_extrapolated = int(np.sum(extrap))
         out.n_unexplained += int(np.sum(off & ~extrap))
     return out
@@ -322,11 +325,8 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
 def sample_nodes(model) -> Dict[str, int]:
     """Leading-edge tip, trailing-edge tip and the mid-span mid-chord node (node order of
     docs/architecture.md)."""
-    if model.grid is not None:
-        ns, nc = model.grid
-    else:
-        nc = int(np.sum(np.isclose(model.nodes[:, 1], model.nodes[0, 1]))) - 1
-        ns = model.n_nodes // (nc + 1) - 1
+    nsp, nch = _grid_shape(model)
+    ns, nc = nsp - 1, nch - 1
     return {"LE tip": ns * (nc + 1), "TE tip": ns * (nc + 1) + nc, "mid-span": (ns // 2) * (nc + 1) + nc // 2}
 
 
@@ -442,6 +442,7 @@ def plot_node_histories(rec: Recording, nodes: Dict[str, int], model, t_ref_ns: 
 
 
 def _grid_shape(model) -> Tuple[int, int]:
+    """(nodes along the span, nodes along the chord) of the model's mesh."""
     if model.grid is not None:
         ns, nc = model.grid
         return ns + 1, nc + 1

@@ -243,9 +243,6 @@ class RosHarness:
     def wait_for_subscribers(self, pub, n: int = 1, timeout: float = 10.0) -> bool:
         return self.wait_for(lambda: pub.get_subscription_count() >= n, timeout)
 
-    def wait_for_node(self, name: str, timeout: float = 20.0) -> bool:
-        return self.wait_for(lambda: name in self.node.get_node_names(), timeout, 0.05)
-
     def _call(self, future, timeout: float):
         if not self.wait_for(future.done, timeout):
             raise TimeoutError("parameter service did not answer")
@@ -307,9 +304,9 @@ class ClockDriver:
         self.t_ns = 0
 
     def set(self, t_ns: int):
-        from builtin_interfaces.msg import Time
+        from efw_ros.ros_messages import time_msg
         self.t_ns = int(t_ns)
-        self.pub.publish(self._Clock(clock=Time(sec=self.t_ns // 1_000_000_000, nanosec=self.t_ns % 1_000_000_000)))
+        self.pub.publish(self._Clock(clock=time_msg(self.t_ns)))
 
 
 # -- references built from what the nodes published --------------------------------------------

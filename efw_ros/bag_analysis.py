@@ -563,7 +563,9 @@ def animate(rec: Recording, model, t_ref_ns: int, path, max_frames: int = MAX_GI
 
 
 # -- the whole analysis ------------------------------------------------------------------------
-def _writable_dir(out) -> Path:
+def writable_dir(out) -> Path:
+    """``out`` created if needed and checked writable (InputError('out', ...) otherwise); also the
+    output directory of ``efw figures`` and ``efw demo``."""
     d = Path(out)
     try:
         d.mkdir(parents=True, exist_ok=True)
@@ -589,7 +591,7 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     """Read ``bag`` (a path or a Recording), re-evaluate it against ``model`` and write the figures and report.md into
     ``out_dir`` (created). Bad input raises InputError."""
     rec = bag if isinstance(bag, Recording) else read_bag(bag)
-    out = _writable_dir(out_dir)
+    out = writable_dir(out_dir)
     check_model(rec, model)
     segments = unique_segments(rec)
     reev = reevaluate(rec, model, replay_timeline(segments, model))

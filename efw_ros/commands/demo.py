@@ -117,7 +117,7 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 
 def run(args) -> int:
-    from ..bag_analysis import _writable_dir, analyze
+    from ..bag_analysis import writable_dir, analyze
     from ..modal_model import default_cache_dir, modal_model_for, wing_modal_model
     from ..scenario import load_scenario
     from ..wing_config import installed_config, load_wing_config
@@ -134,7 +134,7 @@ def run(args) -> int:
     duration = args.duration if args.duration is not None else float(scenario.t_end or 10.0)
     if not duration > 0:
         raise InputError("duration", f"must be > 0 s, got {duration}")
-    out = _writable_dir(args.out)
+    out = writable_dir(args.out)
     bag = out / "bag"
     if bag.exists():
         if not (bag / "metadata.yaml").is_file() and any(bag.iterdir()):

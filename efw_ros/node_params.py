@@ -17,7 +17,11 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from .errors import InputError
 
 __all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "run_node",
-           "SampleGrid", "sample_grid"]
+           "SampleGrid", "sample_grid", "HISTORY"]
+
+#: segments each node's Timeline keeps (servo_node and wing_node alike): late samples (0.25 s of
+#: SampleGrid catch-up) and a clock jump back are evaluated from them
+HISTORY = 512
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,

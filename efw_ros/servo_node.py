@@ -19,14 +19,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .errors import InputError
-from .node_params import declare, output_qos, run_node, sample_grid, segment_qos
+from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_qos
 from .ros_messages import encode_segment, joint_state
 from .servo import FlapCommand, Servo
 from .timeline import Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
-HISTORY = 512  # segments kept: late samples (0.25 s of SampleGrid catch-up) and a clock jump back use them
 COMMAND_DEPTH = 1000  # keep-last depth of the command subscriptions: a burst of commands waits instead of being lost
 
 

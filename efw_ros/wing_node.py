@@ -22,13 +22,12 @@ from std_msgs.msg import Float64MultiArray
 from .errors import InputError
 from .kinematics import deformed_positions, elastic_displacement
 from .modal_model import wing_modal_model
-from .node_params import declare, output_qos, run_node, sample_grid, segment_subscription_qos
+from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
 from .servo import FlapCommand
 from .timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 
 NODE_NAME = "wing_node"
-HISTORY = 512  # segments kept: late samples (0.25 s of SampleGrid catch-up) and a clock jump back use them
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
 
 

@@ -26,7 +26,7 @@ import time
 from typing import List, Tuple
 
 from .errors import InputError
-from .scenario import NS_PER_S, load_scenario
+from .scenario import NS_PER_S, load_scenario, seconds_to_ns
 
 ANGLE_TOPIC = "flap_angle_cmd"
 SINE_TOPIC = "flap_sine_cmd"
@@ -38,7 +38,7 @@ def command_messages(scenario) -> List[Tuple[int, str, list]]:
     [amplitude, frequency_hz, offset] for ``flap_sine_cmd``. Pure (no ROS)."""
     out = []
     for i, (t_s, cmd) in enumerate(scenario.commands):
-        t_ns = int(round(float(t_s) * NS_PER_S))
+        t_ns = seconds_to_ns(f"commands[{i}].t", t_s)
         if cmd.is_constant:
             out.append((t_ns, ANGLE_TOPIC, [float(cmd.constant_value)]))
         else:

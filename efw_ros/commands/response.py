@@ -23,7 +23,7 @@ def run(args) -> int:
 
     from ..errors import InputError, require_finite
     from ..modal_model import load_modal_model, modal_model_for
-    from ..scenario import NS_PER_S, load_scenario
+    from ..scenario import load_scenario, seconds_to_ns
     from ..wing_config import installed_config, load_wing_config
 
     if args.modes is not None:
@@ -36,7 +36,7 @@ def run(args) -> int:
     t_end = args.t_end if args.t_end is not None else (scenario.t_end or 10.0)
     t_end = require_finite("--t-end", t_end, positive=True)
     dt = require_finite("--dt", args.dt, positive=True)
-    end_ns, dt_ns = int(round(t_end * NS_PER_S)), int(round(dt * NS_PER_S))
+    end_ns, dt_ns = seconds_to_ns("--t-end", t_end), seconds_to_ns("--dt", dt)
     if dt_ns < 1:
         raise InputError("--dt", f"must be at least 1 ns, got {dt}")
     n_t = end_ns // dt_ns + 1

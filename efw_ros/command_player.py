@@ -122,38 +122,8 @@ def _make_player():
 
 
 def main(args=None) -> int:
-    import rclpy
-    import rclpy.logging
-    from rclpy.exceptions import ParameterException
-
-    from .node_params import _one_line
-    logger = rclpy.logging.get_logger("command_player")
-    try:
-        rclpy.init(args=list(sys.argv if args is None else args))
-    except Exception as exc:
-        logger.fatal(f"bad ROS arguments: {_one_line(exc)}")
-        return 2
-    node = None
-    status = 0
-    try:
-        node = _make_player()
-        status = node.play()
-    except KeyboardInterrupt:
-        status = INTERRUPTED
-    except (InputError, ParameterException, FileNotFoundError) as exc:
-        logger.fatal(f"bad parameter: {_one_line(exc)}")
-        status = 2
-    except Exception:
-        # a signal shut the context down between the check and a publish (rcl: "publisher's
-        # context is invalid"): interrupted, not a failure
-        if rclpy.ok():
-            raise
-        status = INTERRUPTED
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    from .node_params import run_node
+    return run_node(_make_player, "command_player", args, body=lambda node: node.play(), interrupted=INTERRUPTED)
 
 
 if __name__ == "__main__":

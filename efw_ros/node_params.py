@@ -123,12 +123,14 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence[str]] = None) -> int:
-    """Initialise rclpy, build the node, spin until SIGINT/SIGTERM and shut down cleanly.
+def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence[str]] = None, *,
+             body: Optional[Callable[[object], int]] = None, interrupted: int = 0) -> int:
+    """Initialise rclpy, build the node, run it and shut down cleanly.
 
-    Returns 0 after a signal or an external shutdown, 2 after bad parameters or ROS arguments (a
-    malformed parameter file, a missing modes file, a value out of range), logged as one FATAL
-    line naming the parameter."""
+    ``body(node) -> status`` runs the node (default: spin until SIGINT/SIGTERM, status 0).
+    Returns ``interrupted`` after a signal or an external shutdown, 2 after bad parameters or
+    ROS arguments (a malformed parameter file, a missing modes file, a value out of range),
+    logged as one FATAL line naming the parameter."""
     logger = rclpy.logging.get_logger(name)
     try:
         rclpy.init(args=list(sys.argv if args is None else args))
@@ -139,9 +141,12 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
     status = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        if body is None:
+            rclpy.spin(node)
+        else:
+            status = body(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        status = interrupted
     except (InputError, ParameterException, FileNotFoundError) as exc:
         logger.fatal(f"bad parameter: {_one_line(exc)}")
         status = 2
@@ -150,6 +155,7 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
         # "publisher's context is invalid" or fails to build the wait set): a clean exit
         if rclpy.ok():
             raise
+        status = interrupted
     finally:
         if node is not None:
             try:

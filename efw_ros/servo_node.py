@@ -105,7 +105,7 @@ class ServoNode(Node):
                 f"(γ={float(st.gamma):.6g} rad, segment from {tl.last.t0_ns} ns)")
         else:
             last = tl.last
-            angle = float(last.command.angle((max(self._last_ns, last.t0_ns) - last.t0_ns) * 1e-9))
+            angle = tl.input_angle(self._last_ns)
             self.get_logger().warning(
                 f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {tl.start_ns} ns): "
                 f"the servo restarts at rest holding γ={angle:.6g} rad")

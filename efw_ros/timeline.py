@@ -164,6 +164,12 @@ class Timeline:
             return seg
         return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
 
+    def input_angle(self, t_ns: int) -> float:
+        """γ_in [rad] of the last command at ``t_ns`` (at its start if ``t_ns`` is earlier): the
+        angle a servo restarted at rest there holds."""
+        last = self._segments[-1]
+        return float(last.command.angle((max(_int_ns("t_ns", t_ns), last.t0_ns) - last.t0_ns) * NS))
+
     def truncate(self, t_ns: int) -> None:
         """Drop the segments that start after ``t_ns`` (e.g. after the clock jumped back); the
         segment in force at ``t_ns`` then lasts until the next command, so ``state(t)`` for

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from .errors import InputError
-from .kinematics import deformed_positions, elastic_displacement
+from .kinematics import deformed_wing
 from .modal_model import wing_modal_model
 from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
@@ -129,7 +129,7 @@ class WingNode(Node):
                                       "history's state there")
         else:
             last = tl.last
-            angle = float(last.command.angle((max(self._last_ns, last.t0_ns) - last.t0_ns) * 1e-9))
+            angle = tl.input_angle(self._last_ns)
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns, before the kept history "
                                       f"(from {tl.start_ns} ns): restarting at rest holding γ={angle:.6g} rad")
             self._follower.restart(now, last.servo, FlapCommand.hold(angle), angle, 0.0)
@@ -153,8 +153,7 @@ class WingNode(Node):
                 continue
             self._published = True
             eta = np.asarray(st.eta, dtype=float)
-            w = elastic_displacement(self._shapes, eta)
-            xyz = deformed_positions(self._nodes, w, float(st.gamma), frame="rep103")
+            xyz, w = deformed_wing(self._nodes, self._shapes, eta, float(st.gamma))
             self._points_pub.publish(point_cloud(t, self._frame_id, xyz, w))
             self._modal_pub.publish(joint_state(t, self._mode_names, eta, np.asarray(st.eta_dot, dtype=float),
                                                 frame_id=self._frame_id))

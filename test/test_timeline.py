@@ -454,3 +454,12 @@ def test_follower_clock_jump_back_truncates_or_restarts():
     early = Timeline(SERVO, [], [], [], t0_ns=-5, initial_command=HOLD).segments[0]
     assert fol.follow(early) == (RESTARTED,)
     assert fol.timeline.start_ns == -5 and np.all(fol.timeline.state(-5).eta == 0.0)
+
+
+def test_input_angle_of_the_last_command():
+    """γ_in of the last command: 0.2 + 0.3 sin(2π·2·0.1 + 0.5) at 0.1 s after its start; at its
+    start for earlier times."""
+    tl = Timeline(SERVO, [], [], [], initial_command=HOLD)
+    tl.command(1_000_000_000, FlapCommand.sine(0.3, 2.0, offset=0.2, phase=0.5))
+    assert tl.input_angle(1_100_000_000) == pytest.approx(0.2 + 0.3 * math.sin(2 * math.pi * 0.2 + 0.5), abs=1e-15)
+    assert tl.input_angle(0) == pytest.approx(0.2 + 0.3 * math.sin(0.5), abs=1e-15)

@@ -265,10 +265,8 @@ def extrapolated_rows(timeline, t_ns: np.ndarray) -> np.ndarray:
 def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) from Timeline rows ``y`` (Eq. 58–62), the way
     wing_node computes them."""
-    from .kinematics import deformed_positions, elastic_displacement
-    eta = y[3:3 + model.n_modes]
-    w = elastic_displacement(model.shapes, eta)            # (n_t, n_nodes)
-    return deformed_positions(model.nodes, w, y[0], frame="rep103"), w
+    from .kinematics import deformed_wing
+    return deformed_wing(model.nodes, model.shapes, y[3:3 + model.n_modes], y[0])
 
 
 def _largest(d: np.ndarray, keep: np.ndarray) -> float:

@@ -64,3 +64,11 @@ def deformed_positions(nodes, w, gamma, frame: str = "rep103") -> np.ndarray:
         out[..., 1] = -(y * c + h * s)
         out[..., 2] = h * c - y * s
     return out
+
+
+def deformed_wing(nodes, shapes, eta, gamma, frame: str = "rep103"):
+    """(positions (..., n_nodes, 3), z_E (..., n_nodes)) of the wing at modal state ``eta``
+    ((n_modes,) or (n_modes, n_t)) and flap angle ``gamma``: Eq. 61 then Eq. 62 — what
+    wing_node publishes and the bag analysis re-evaluates."""
+    w = elastic_displacement(shapes, eta)
+    return deformed_positions(nodes, w, gamma, frame=frame), w

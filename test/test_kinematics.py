@@ -92,3 +92,15 @@ def test_bad_frame_and_shapes():
     with pytest.raises(InputError) as exc:
         elastic_displacement(np.zeros((2, 5)), np.zeros(3))
     assert exc.value.field == "eta"
+
+
+def test_deformed_wing_by_hand():
+    """Eq. 61 then 62 in one call: node (x=0.1, y=0.4), z_E = 2·0.01 + (−1)·0.005 = 0.015 m up; at
+    γ = 0.3 rad, REP 103: (−0.1, −0.4 cos γ − 0.015 sin γ, −0.4 sin γ + 0.015 cos γ)."""
+    import math
+    from efw_ros.kinematics import deformed_wing
+    xyz, w = deformed_wing([[0.1, 0.4]], [[2.0], [-1.0]], [0.01, 0.005], 0.3)
+    assert w[0] == pytest.approx(0.015, abs=1e-15)
+    g = 0.3
+    np.testing.assert_allclose(xyz[0], [-0.1, -0.4 * math.cos(g) - 0.015 * math.sin(g),
+                                        -0.4 * math.sin(g) + 0.015 * math.cos(g)], atol=1e-15)

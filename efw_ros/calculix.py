@@ -209,7 +209,8 @@ def _floats(line: str) -> List[float]:
 
 
 def _read_dat(path: Path) -> dict:
-    """Eigenvalue table, X-ROTATION participation factors and the total mass from a .dat."""
+    """Eigenvalue table, participation factors (Z-COMPONENT, X-ROTATION, Y-ROTATION) and the
+    masses (EMAS: total mass, ∫y² dm, ∫xy dm, centre of gravity) from a .dat."""
     lines = path.read_text(errors="replace").splitlines()
     starts = [i for i, ln in enumerate(lines) if "E I G E N V A L U E   O U T P U T" in ln]
     if not starts:
@@ -249,7 +250,8 @@ def _read_dat(path: Path) -> dict:
     if pf.shape[0] != eig.shape[0]:
         raise InputError("participation factors", f"{path}: {pf.shape[0]} rows for {eig.shape[0]} modes")
     out = dict(eigenvalue=eig[:, 0], omega=eig[:, 1], freq_hz=eig[:, 2], gim=pf[:, 3],
-               total_mass=math.nan, inertia_hinge=math.nan)
+               participation_z=pf[:, 2], participation_ry=pf[:, 4],
+               total_mass=math.nan, inertia_hinge=math.nan, static_moment=math.nan, product_xy=math.nan)
     # Total mass: *EL PRINT EMAS of the set EALL (our decks), else the total effective mass (which
     # omits the mass on constrained DOFs).
     for i, ln in enumerate(lines):
@@ -260,6 +262,11 @@ def _read_dat(path: Path) -> dict:
             mom = _floats(lines[j + 2]) if j is not None and j + 2 < len(lines) else []
             if len(mass) == 1 and len(mom) == 6:
                 out["total_mass"], out["inertia_hinge"] = mass[0], mom[1]   # yy = ∫y² dm
+                out["product_xy"] = mom[3]                                   # xy = ∫xy dm
+                k = next((q for q in range(j, min(j + 8, len(lines))) if "center of gravity for set" in lines[q]), None)
+                cg = _floats(lines[k + 2]) if k is not None and k + 2 < len(lines) else []
+                if len(cg) == 3:
+                    out["static_moment"] = mass[0] * cg[1]                   # ∫y dm
             break
     if math.isnan(out["total_mass"]):
         k = next((i for i, ln in enumerate(lines) if "T O T A L   E F F E C T I V E   M A S S" in ln), None)
@@ -392,7 +399,10 @@ def read_frequency_result(path, *, out_of_plane_only: bool = True, damping=0.0,
     With ``out_of_plane_only`` the modes whose share Σu_z²/Σ|u|² is below
     ``min_out_of_plane_share`` (in-plane modes) are dropped. ``damping``: ζ_r (CalculiX has none).
     total_mass and inertia_hinge (∫y² dm) come from *EL PRINT EMAS of the set EALL when present,
-    else from the total effective mass."""
+    else from the total effective mass. The hinge-load constants: participation_z and
+    participation_ry are the Z-COMPONENT and Y-ROTATION participation factors (φ_rᵀMe, φ_rᵀMs with
+    e = u_z 1, s the rotation about +y: u_z = −x); static_moment (mass × y of the centre of gravity)
+    and product_xy (the xy entry of EMAS's ∫x_i x_j dm) only with EMAS, else nan."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in (".dat", ".frd"):
@@ -440,7 +450,9 @@ def read_frequency_result(path, *, out_of_plane_only: bool = True, damping=0.0,
     return ModalModel(omega=d["omega"][keep], gim=d["gim"][keep], zeta=damping, nodes=nodes,
                       elements=elements, shapes=shapes[keep], total_mass=d["total_mass"],
                       inertia_hinge=d["inertia_hinge"], source="calculix",
-                      input_digest=h.hexdigest(), grid=grid_t)
+                      input_digest=h.hexdigest(), grid=grid_t, static_moment=d["static_moment"],
+                      product_xy=d["product_xy"], participation_z=d["participation_z"][keep],
+                      participation_ry=d["participation_ry"][keep])
 
 
 def out_of_plane_share(path) -> np.ndarray:

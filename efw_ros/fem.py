@@ -157,6 +157,20 @@ def root_constraints(cfg: WingConfig, nodes_x: np.ndarray) -> np.ndarray:
     return np.array(sorted(fixed), dtype=np.int64)
 
 
+def rigid_fields(nodes: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rigid-body fields on all DOF (index 4k + {w, w_x, w_y, w_xy}) of the mesh ``nodes``:
+    e = translation along +z (w = 1), r = rotation about the hinge (x) axis (w = y, w_y = 1),
+    s = rotation about +y (w = −x, w_x = −1: the rod's twist θ = −w_x = 1)."""
+    n = DOF_PER_NODE * len(nodes)
+    e, r, s = np.zeros(n), np.zeros(n), np.zeros(n)
+    e[W::4] = 1.0
+    r[W::4] = nodes[:, 1]
+    r[WY::4] = 1.0
+    s[W::4] = -nodes[:, 0]
+    s[WX::4] = -1.0
+    return e, r, s
+
+
 @dataclass(frozen=True, eq=False)
 class FEModel:
     """Assembled wing model. ``K``, ``M``: sparse on the free DOF; ``K_full``, ``M_full``: all DOF
@@ -214,11 +228,7 @@ def assemble(cfg: WingConfig) -> FEModel:
         rod_mass = mat.density * rod.area * p.span
     fixed = root_constraints(cfg, nodes[: nc + 1, 0])
     free = np.setdiff1d(np.arange(n_dof), fixed)
-    r_full = np.zeros(n_dof)
-    r_full[W::4] = nodes[:, 1]
-    r_full[WY::4] = 1.0
-    e_full = np.zeros(n_dof)
-    e_full[W::4] = 1.0
+    e_full, r_full, _ = rigid_fields(nodes)
     k = k_full[free][:, free].tocsr()
     m = m_full[free][:, free].tocsr()
     r = r_full[free]
@@ -277,15 +287,28 @@ def compute_modes(fe: FEModel, n_modes: int, field: str = "n_modes"):
     return lam, phi, shapes, gim
 
 
+def hinge_constants(fe: FEModel, phi: np.ndarray) -> dict:
+    """The hinge-load constants of ``ModalModel`` (docs/dynamics.md §9) from the consistent mass
+    matrix on all DOF (the whole wing, clamped DOF included, moves with the rigid rotation):
+    static_moment S_y = eᵀMr = ∫y dm, product_xy P_xy = −sᵀMr = ∫xy dm, and per mode
+    (``phi``: free-DOF modes) participation_z p_r = φ_rᵀMe = ∫φ_r dm and participation_ry
+    c_r = φ_rᵀMs (= −∫xφ_r dm + the rod's ρJ∫θ_r dy)."""
+    e, r, s = rigid_fields(fe.nodes)
+    me, mr, ms = fe.M_full @ e, fe.M_full @ r, fe.M_full @ s
+    return dict(static_moment=float(e @ mr), product_xy=float(-(s @ mr)),
+                participation_z=phi.T @ me[fe.free], participation_ry=phi.T @ ms[fe.free])
+
+
 def solve_modes(cfg: WingConfig, n_modes: Optional[int] = None, fe: Optional[FEModel] = None) -> ModalModel:
     """Natural modes of the wing: ω_r, mass-normalised w shapes at the nodes, Γ_r = φ_rᵀ M r
-    (Eq. 16), ζ_r from cfg.modes. ``n_modes`` defaults to cfg.modes.count."""
+    (Eq. 16), ζ_r from cfg.modes, and the hinge-load constants (``hinge_constants``).
+    ``n_modes`` defaults to cfg.modes.count."""
     fe = assemble(cfg) if fe is None else fe
     n = cfg.modes.count if n_modes is None else n_modes
-    lam, _, shapes, gim = compute_modes(fe, n, "modes.count" if n_modes is None else "n_modes")
+    lam, phi, shapes, gim = compute_modes(fe, n, "modes.count" if n_modes is None else "n_modes")
     zeta = np.array(cfg.modes.damping_per_mode(n), dtype=float)
     if zeta.shape[0] != n:
         raise InputError("modes.damping", f"{len(cfg.modes.damping)} values for {n} modes")
     return ModalModel(omega=np.sqrt(lam), gim=gim, zeta=zeta, nodes=fe.nodes, elements=fe.elements,
                       shapes=shapes, total_mass=fe.total_mass, inertia_hinge=fe.inertia_hinge,
-                      source="fem", input_digest=fe.input_digest, grid=fe.grid)
+                      source="fem", input_digest=fe.input_digest, grid=fe.grid, **hinge_constants(fe, phi))

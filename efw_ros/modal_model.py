@@ -24,6 +24,17 @@ k = j·(n_chord+1) + i (i along the chord from the leading edge, j along the spa
     elements         (E, 4)   optional: quad node indices, counter-clockwise seen from +z
     shapes           (n, N)   optional: w of the mass-normalised modes [1/√kg]
     grid             (2,)     optional: (n_span_elements, n_chord_elements)
+    static_moment    ()       optional: S_y = ∫y dm about the hinge axis [kg·m]
+    product_xy       ()       optional: P_xy = ∫x y dm [kg·m²]
+    participation_z  (n,)     optional: p_r = φ_rᵀ M e, e the rigid translation w = 1 (= ∫φ_r dm)
+    participation_ry (n,)     optional: c_r = φ_rᵀ M s, s the rigid rotation about +y (w = −x, twist 1)
+
+The last four are the hinge-load constants (``efw_ros.hinge``, docs/dynamics.md §9): for FEM
+models from the consistent mass matrix on all DOF (``fem.hinge_constants``), for CalculiX models
+from its participation factors (Z-COMPONENT, Y-ROTATION) and EMAS output, absent for tables.
+Files written before they existed load with them missing (None / nan); the hinge loads that need
+them are then unavailable (the hinge moment needs only Γ_r and inertia_hinge). φ_r is in 1/√kg, so
+p_r is in √kg, c_r (like Γ_r) in √kg·m (the paper writes kg·m).
 """
 from __future__ import annotations
 
@@ -65,6 +76,10 @@ class ModalModel:
     source: str = "table"
     input_digest: str = ""
     grid: Optional[Tuple[int, int]] = None
+    static_moment: float = math.nan
+    product_xy: float = math.nan
+    participation_z: Optional[np.ndarray] = None
+    participation_ry: Optional[np.ndarray] = None
 
     def __post_init__(self):
         omega = require_array("omega", self.omega)
@@ -112,16 +127,26 @@ class ModalModel:
         for name, v in (("total_mass", tm), ("inertia_hinge", ih)):
             if not math.isnan(v):
                 require_finite(name, v, positive=True)
+        sm = float(self.static_moment)
+        pxy = float(self.product_xy)
+        for name, v in (("static_moment", sm), ("product_xy", pxy)):
+            if not math.isnan(v):
+                require_finite(name, v)
+        pz = None if self.participation_z is None else require_array("participation_z", self.participation_z, n)
+        pry = None if self.participation_ry is None else require_array("participation_ry", self.participation_ry, n)
         if self.source not in SOURCES:
             raise InputError("source", f"expected one of {SOURCES}, got {self.source!r}")
         if not isinstance(self.input_digest, str):
             raise InputError("input_digest", f"expected a string, got {self.input_digest!r}")
         for name, v in (("omega", omega), ("gim", gim), ("zeta", zeta), ("nodes", nodes),
-                        ("elements", elements), ("shapes", shapes)):
+                        ("elements", elements), ("shapes", shapes), ("participation_z", pz),
+                        ("participation_ry", pry)):
             object.__setattr__(self, name, _frozen(v))
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "total_mass", tm)
         object.__setattr__(self, "inertia_hinge", ih)
+        object.__setattr__(self, "static_moment", sm)
+        object.__setattr__(self, "product_xy", pxy)
 
     # -- derived quantities -------------------------------------------------------------------
     @property
@@ -145,8 +170,10 @@ class ModalModel:
         """The first ``n`` modes."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= self.n_modes:
             raise InputError("n_modes", f"must be an integer in [1, {self.n_modes}], got {n!r}")
-        return replace(self, omega=self.omega[:n], gim=self.gim[:n], zeta=self.zeta[:n],
-                       shapes=None if self.shapes is None else self.shapes[:n])
+        def first(a):
+            return None if a is None else a[:n]
+        return replace(self, omega=self.omega[:n], gim=self.gim[:n], zeta=self.zeta[:n], shapes=first(self.shapes),
+                       participation_z=first(self.participation_z), participation_ry=first(self.participation_ry))
 
     def with_damping(self, zeta: Union[float, Sequence[float]]) -> "ModalModel":
         """The same modes with damping ζ (one value for all modes or one per mode)."""
@@ -162,9 +189,12 @@ class ModalModel:
                     zeta=self.zeta, total_mass=np.float64(self.total_mass),
                     inertia_hinge=np.float64(self.inertia_hinge), source=np.str_(self.source),
                     input_digest=np.str_(self.input_digest))
-        for name in ("nodes", "elements", "shapes"):
+        for name in ("nodes", "elements", "shapes", "participation_z", "participation_ry"):
             if getattr(self, name) is not None:
                 data[name] = getattr(self, name)
+        for name in ("static_moment", "product_xy"):
+            if not math.isnan(getattr(self, name)):
+                data[name] = np.float64(getattr(self, name))
         if self.grid is not None:
             data["grid"] = np.array(self.grid, dtype=np.int64)
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -215,7 +245,9 @@ class ModalModel:
                    nodes=data.get("nodes"), elements=data.get("elements"), shapes=data.get("shapes"),
                    total_mass=scalar("total_mass"), inertia_hinge=scalar("inertia_hinge"),
                    source=str(scalar("source")), input_digest=str(scalar("input_digest", "")),
-                   grid=None if "grid" not in data else tuple(int(v) for v in data["grid"].ravel()))
+                   grid=None if "grid" not in data else tuple(int(v) for v in data["grid"].ravel()),
+                   static_moment=scalar("static_moment"), product_xy=scalar("product_xy"),
+                   participation_z=data.get("participation_z"), participation_ry=data.get("participation_ry"))
 
 
 def _load_tables(path: Path) -> ModalModel:
@@ -279,7 +311,8 @@ def modal_model_for(cfg, cache_dir=None) -> ModalModel:
     if path.is_file():
         try:
             model = ModalModel.load(path)
-            if model.source == "fem" and model.input_digest == digest and model.n_modes == cfg.modes.count:
+            if (model.source == "fem" and model.input_digest == digest and model.n_modes == cfg.modes.count
+                    and model.participation_z is not None):   # older cache files lack the hinge constants
                 return model
         except InputError:
             pass

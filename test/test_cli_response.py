@@ -22,8 +22,9 @@ def read_csv(path):
     return lines[0].split(","), np.loadtxt(lines[1:], delimiter=",")
 
 
-def reference_first_modes(times, n=3):
-    """Table 1–3 scenario, the first n modes (the modal equations are uncoupled), chained at 4.2 s."""
+def reference_first_modes(times, n=3, inertia=None):
+    """Table 1–3 scenario, the first n modes (the modal equations are uncoupled), chained at 4.2 s:
+    rows γ, γ̇, γ̈, η_1..η_n; with ``inertia`` (I_xx) also M_h = I_xx γ̈ − Σ Γ_r η̈_r and M_h γ̇."""
     f = np.array([2.56, 6.81, 16.57])[:n]
     gim = np.array([0.1837, -0.0334, -0.0178])[:n]
     om, zr, zc, wc = 2 * math.pi * f, 0.07, 0.5, 6.0
@@ -41,7 +42,13 @@ def reference_first_modes(times, n=3):
     for t in times:
         x = (s1.sol(t) if t < 4.2 else s2.sol(t)) * scale
         gin = sine(t) if t < 4.2 else hold(t)
-        out.append(np.concatenate([[x[0], x[1], wc * wc * (gin - x[0]) - 2 * zc * wc * x[1]], x[2:2 + n]]))
+        gdd = wc * wc * (gin - x[0]) - 2 * zc * wc * x[1]
+        row = [[x[0], x[1], gdd], x[2:2 + n]]
+        if inertia is not None:
+            eta_ddot = gim * gdd - 2 * zr * om * x[2 + n:] - om ** 2 * x[2:2 + n]
+            mh = inertia * gdd - gim @ eta_ddot
+            row.append([mh, mh * x[1]])
+        out.append(np.concatenate(row))
     return np.array(out)
 
 
@@ -49,8 +56,10 @@ def test_paper_scenario_csv(tmp_path):
     out = tmp_path / "out.csv"
     assert main(["response", "--modes", MODES, "--scenario", SCEN, "--t-end", "10", "--dt", "0.001", "--csv", str(out)]) == 0
     header, data = read_csv(out)
-    assert header == ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r}" for r in range(1, 11)]
-    assert data.shape == (10001, 14)
+    assert header == (["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r}" for r in range(1, 11)]
+                      + ["hinge_moment", "hinge_power"])
+    assert data.shape == (10001, 16)
+    assert np.all(np.isnan(data[:, 14:]))      # the paper's tables have no I_xx
     assert np.allclose(data[:, 0], np.arange(10001) * 1e-3, rtol=0, atol=1e-12)
     idx = [500, 2500, 4199, 4200, 4700, 8000]
     ref = reference_first_modes(data[idx, 0])
@@ -63,10 +72,12 @@ def test_paper_scenario_csv(tmp_path):
 
 def test_defaults_stdout_and_n_modes(capsys):
     assert main(["response", "--modes", MODES, "--dt", "0.5", "--n-modes", "2"]) == 0
-    text = capsys.readouterr().out.splitlines()
-    assert text[0] == "t,gamma,gamma_dot,gamma_ddot,eta_1,eta_2"
+    cap = capsys.readouterr()
+    text = cap.out.splitlines()
+    assert text[0] == "t,gamma,gamma_dot,gamma_ddot,eta_1,eta_2,hinge_moment,hinge_power"
     assert len(text) == 1 + 21                  # the scenario's t_end = 10 s
-    assert text[1] == "0,0,0,0,0,0"
+    assert text[1] == "0,0,0,0,0,0,nan,nan"
+    assert "hinge_moment and hinge_power are nan" in cap.err and "inertia_hinge" in cap.err
 
 
 def test_fem_config_small_mesh(tmp_path, monkeypatch):
@@ -79,7 +90,26 @@ def test_fem_config_small_mesh(tmp_path, monkeypatch):
     assert main(["response", "--config", str(tmp_path / "wing.yaml"), "--t-end", "1", "--dt", "0.01",
                  "--csv", str(out)]) == 0
     header, data = read_csv(out)
-    assert header[-1] == "eta_3" and data.shape == (101, 7) and np.all(np.isfinite(data))
+    assert header[-3:] == ["eta_3", "hinge_moment", "hinge_power"] and data.shape == (101, 9)
+    assert np.all(np.isfinite(data))
+
+
+def test_hinge_columns_against_dop853(tmp_path):
+    """hinge_moment = I_xx γ̈ − Σ Γ_r η̈_r and hinge_power = M_h γ̇ of a 3-mode table with I_xx,
+    against a chained DOP853 integration (η̈ from the integrated right-hand side)."""
+    table = tmp_path / "t.yaml"
+    table.write_text("frequencies_hz: [2.56, 6.81, 16.57]\ngim_kg_m: [0.1837, -0.0334, -0.0178]\n"
+                     "damping: 0.07\ninertia_hinge_kg_m2: 0.035294\n")
+    out = tmp_path / "h.csv"
+    assert main(["response", "--modes", str(table), "--scenario", SCEN, "--dt", "0.001", "--csv", str(out)]) == 0
+    header, data = read_csv(out)
+    assert header[-2:] == ["hinge_moment", "hinge_power"] and data.shape == (10001, 9)
+    idx = [137, 500, 2500, 4199, 4200, 4213, 4700, 8000]
+    ref = reference_first_modes(data[idx, 0], n=3, inertia=0.035294)
+    scale = np.abs(data[:, 7:]).max(axis=0)
+    err = np.abs(data[idx][:, 7:] - ref[:, 6:]) / scale
+    assert np.all(err < 1e-9), err
+    assert np.all(np.isfinite(data))
 
 
 @pytest.mark.parametrize("extra, word", [

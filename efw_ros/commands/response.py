@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-HELP = "exact closed-form response (γ, γ̇, γ̈, η_r) over a scenario, written as CSV"
+HELP = "exact closed-form response (γ, γ̇, γ̈, η_r, hinge moment and power) over a scenario, written as CSV"
 
 
 def add_arguments(p) -> None:
@@ -22,6 +22,7 @@ def run(args) -> int:
     import numpy as np
 
     from ..errors import InputError, require_finite
+    from ..hinge import HingeLoads, hinge_power
     from ..modal_model import load_modal_model, modal_model_for
     from ..scenario import load_scenario, seconds_to_ns
     from ..wing_config import installed_config, load_wing_config
@@ -44,15 +45,23 @@ def run(args) -> int:
         raise InputError("--dt", f"{n_t} output rows (limit 20,000,000): choose a larger --dt or a smaller --t-end")
     timeline = scenario.timeline(model)
     n = model.n_modes
-    header = ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r + 1}" for r in range(n)]
-    fmt = ["%.15g"] + ["%.17g"] * (3 + n)
+    # the hinge moment needs the damping the timeline runs with (η̈ from Eq. 15)
+    loads = HingeLoads.from_model(model if scenario.modal_damping is None else model.with_damping(scenario.modal_damping))
+    if "torque_x" not in loads.available:
+        print("efw response: note: hinge_moment and hinge_power are nan: the modal model has no "
+              "inertia_hinge (I_xx)", file=sys.stderr)
+    header = (["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r + 1}" for r in range(n)]
+              + ["hinge_moment", "hinge_power"])
+    fmt = ["%.15g"] + ["%.17g"] * (5 + n)
     out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
     try:
         out.write(",".join(header) + "\n")
         for i0 in range(0, n_t, 100_000):               # blocks: bounded memory for long runs
             t_ns = np.arange(i0, min(n_t, i0 + 100_000), dtype=np.int64) * dt_ns
             y, _ = timeline.evaluate(t_ns)
-            np.savetxt(out, np.column_stack([t_ns * 1e-9, y[:3 + n].T]), delimiter=",", fmt=fmt)
+            mh = loads.moment(y[2], y[3:3 + n], y[3 + n:3 + 2 * n])
+            np.savetxt(out, np.column_stack([t_ns * 1e-9, y[:3 + n].T, mh, hinge_power(mh, y[1])]),
+                       delimiter=",", fmt=fmt)
     finally:
         if out is not sys.stdout:
             out.close()

@@ -14,6 +14,7 @@ import sys
 COMMANDS = {
     "modes": "modes",
     "response": "response",
+    "sizing": "sizing",
     "record": "record",
     "analyze": "analyze",
     "figures": "figures",

@@ -328,3 +328,19 @@ def test_core_imports_no_ros_and_no_matplotlib():
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'matplotlib')]; print(bad)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+def test_hinge_moment_figure(model, scenario, tmp_path):
+    from PIL import Image
+
+    from efw_ros.hinge_figures import plot_hinge_moment
+    tl = scenario.timeline(model)
+    st = tl.state(np.arange(0, 10_001, dtype=np.int64) * 1_000_000)
+    loads = HingeLoads.from_model(model.with_damping(0.07))
+    mh, rig = loads.moment(st.gamma_ddot, st.eta, st.eta_dot), loads.rigid_moment(st.gamma_ddot)
+    png = plot_hinge_moment(st.t_ns * 1e-9, mh, rig, tmp_path / "h.png", gamma_dot=st.gamma_dot)
+    with Image.open(png) as im:
+        assert im.size[0] > 600 and im.size[1] > 500
+    with pytest.raises(InputError) as exc:
+        plot_hinge_moment([0.0, 1.0], [1.0], [1.0, 2.0], tmp_path / "x.png")
+    assert exc.value.field == "hinge_moment"

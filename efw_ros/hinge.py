@@ -36,6 +36,7 @@ import numpy as np
 from .errors import InputError, require_array, require_finite
 from .servo import Servo, require_servo
 
+_SCALARS = (float, int, np.floating, np.integer)
 #: wrench components, in this order, in ``wing_hinge`` (REP 103): force [N], torque [N·m]
 COMPONENTS = ("force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z")
 #: what each component needs besides Γ_r (the ModalModel fields)
@@ -87,7 +88,7 @@ class HingeLoads:
         k, d = omega ** 2, 2.0 * zeta * omega
         # rows Q = [p, Γ, c]: Qη, Qη̇ and Qη̈ = (QΓ)γ̈ − (Q∘d)η̇ − (Q∘k)η (Eq. 15) from two products
         q = np.vstack([pz, gim, pry])
-        object.__setattr__(self, "_qg", q @ gim)
+        object.__setattr__(self, "_qg_list", (q @ gim).tolist())
         object.__setattr__(self, "_e_eta", np.vstack([q, -q * k]))
         object.__setattr__(self, "_e_eta_dot", np.vstack([q, -q * d]))
         # M_h alone: (I − ΣΓ²) γ̈ + Σ Γ_r ω_r² η_r + Σ Γ_r 2ζ_rω_r η̇_r
@@ -131,6 +132,8 @@ class HingeLoads:
         """M_h = I_xx γ̈ − Σ Γ_r η̈_r [N·m]: the moment about the hinge axis the servo applies on the
         wing, positive in the sense of positive γ (nan without I_xx)."""
         g, a, b = self._mh
+        if self._one_instant(gamma_ddot, eta, eta_dot):
+            return g * float(gamma_ddot) + float(a @ eta) + float(b @ eta_dot)
         return g * np.asarray(gamma_ddot) + a @ np.asarray(eta) + b @ np.asarray(eta_dot)
 
     def rigid_moment(self, gamma_ddot):
@@ -138,24 +141,29 @@ class HingeLoads:
         return self.inertia_hinge * np.asarray(gamma_ddot)
 
     def _body(self, gd, gdd, xe, xd):
-        """Body-axis components from γ̇, γ̈ and the products xe = E_η η, xd = E_η̇ η̇."""
-        p_eta, p_etad, c_eta, c_etad = xe[0], xd[0], xe[2], xd[2]
-        acc = self._qg[:, None] * gdd + xe[3:] + xd[3:] if np.ndim(gdd) else self._qg * gdd + xe[3:] + xd[3:]
+        """Body-axis components from γ̇, γ̈ (floats or arrays) and the products xe = E_η η,
+        xd = E_η̇ η̇ (lists of floats or arrays of rows)."""
+        qp, qg, qc = self._qg_list
+        acc_p, acc_g, acc_c = qp * gdd + xe[3] + xd[3], qg * gdd + xe[4] + xd[4], qc * gdd + xe[5] + xd[5]
         gd2 = gd * gd
         sy, pxy = self.static_moment, self.product_xy
         return (0.0 * gdd,
-                sy * gd2 - gdd * p_eta - 2.0 * gd * p_etad,
-                acc[0] - sy * gdd - gd2 * p_eta,
-                self.inertia_hinge * gdd - acc[1],
-                -acc[2] - pxy * gdd + gd2 * c_eta,
-                -pxy * gd2 - gdd * c_eta - 2.0 * gd * c_etad)
+                sy * gd2 - gdd * xe[0] - 2.0 * gd * xd[0],
+                acc_p - sy * gdd - gd2 * xe[0],
+                self.inertia_hinge * gdd - acc_g,
+                -acc_c - pxy * gdd + gd2 * xe[2],
+                -pxy * gd2 - gdd * xe[2] - 2.0 * gd * xd[2])
+
+    def _one_instant(self, gamma, eta, eta_dot) -> bool:
+        return (isinstance(gamma, _SCALARS) and isinstance(eta, np.ndarray) and eta.ndim == 1
+                and isinstance(eta_dot, np.ndarray))
 
     def wrench_body(self, gamma_dot, gamma_ddot, eta, eta_dot) -> np.ndarray:
         """[F_X, F_Y, F_Z, M_X, M_Y, M_Z] in the body axes B (module docstring) [N, N·m]:
         shape (6,) for scalars, (6, n_t) for arrays (η, η̇ of shape (n_modes, n_t))."""
-        if np.ndim(gamma_ddot) == 0 and np.ndim(eta) == 1:
-            return np.array(self._body(float(gamma_dot), float(gamma_ddot), self._e_eta @ eta,
-                                       self._e_eta_dot @ eta_dot))
+        if self._one_instant(gamma_ddot, eta, eta_dot):
+            return np.array(self._body(float(gamma_dot), float(gamma_ddot), (self._e_eta @ eta).tolist(),
+                                       (self._e_eta_dot @ eta_dot).tolist()))
         gdd = np.atleast_1d(np.asarray(gamma_ddot, dtype=float))
         gd = np.atleast_1d(np.asarray(gamma_dot, dtype=float)) + 0.0 * gdd
         eta = np.asarray(eta, dtype=float).reshape(self.n_modes, -1)
@@ -165,11 +173,11 @@ class HingeLoads:
     def wrench(self, gamma, gamma_dot, gamma_ddot, eta, eta_dot) -> np.ndarray:
         """[F_x, F_y, F_z, M_x, M_y, M_z]: the force [N] and moment about the hinge [N·m] the hinge
         applies on the wing, in ``wing_hinge`` (REP 103, the frame of ``wing/points``); M_x = M_h.
-        Scalars (one instant of a timeline ``State``: γ, γ̇, γ̈, η, η̇) give shape (6,), arrays
-        (n_t,) with η, η̇ (n_modes, n_t) give (6, n_t)."""
-        if np.ndim(gamma) == 0 and np.ndim(eta) == 1:      # one instant: the cheap path
-            fx, fy, fz, mx, my, mz = self._body(float(gamma_dot), float(gamma_ddot), self._e_eta @ eta,
-                                                self._e_eta_dot @ eta_dot)
+        Scalars (one instant of a timeline ``State``: γ, γ̇, γ̈ floats, η, η̇ arrays (n_modes,))
+        give shape (6,); arrays (n_t,) with η, η̇ (n_modes, n_t) give (6, n_t)."""
+        if self._one_instant(gamma, eta, eta_dot):      # one instant: the cheap path
+            fx, fy, fz, mx, my, mz = self._body(float(gamma_dot), float(gamma_ddot), (self._e_eta @ eta).tolist(),
+                                                (self._e_eta_dot @ eta_dot).tolist())
             c, s = math.cos(gamma), math.sin(gamma)
             return np.array([fx, c * fy - s * fz, s * fy + c * fz, mx, c * my - s * mz, s * my + c * mz])
         b = self.wrench_body(gamma_dot, gamma_ddot, eta, eta_dot)

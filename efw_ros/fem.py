@@ -23,6 +23,8 @@ small model (≤ 600 free DOF) or many modes, else ``scipy.sparse.linalg.eigsh``
 with a Rayleigh–Ritz clean-up; either way ΦᵀMΦ = I to round-off. Sign rule: each mode's largest-|w| nodal
 value is positive. Γ_r = φ_rᵀ M r (Eq. 16) with r the rigid rotation about the root axis
 (w = y, w_y = 1, restricted to the free DOF), so that Σ_all r Γ_r² = rᵀ M r = I_xx exactly.
+The hinge-load constants (``hinge_constants``: ∫y dm, ∫xy dm, ∫φ_r dm, φ_rᵀMs) use the rigid
+fields on all DOF (``rigid_fields``), as the whole wing rotates (docs/dynamics.md §9).
 """
 from __future__ import annotations
 

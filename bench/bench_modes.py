@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Modal-solve time of efw_ros.fem.solve_modes against CalculiX (ccx *FREQUENCY, S8R + B32R) for
+"""Modal-solve time of efw_ros.core.fem.solve_modes against CalculiX (ccx *FREQUENCY, S8R + B32R) for
 the paper's wing (config/rrs_wing.yaml) on 25×15, 50×30 and 100×60 meshes, and the 25×15
 comparison ours / CalculiX / paper (f, MAC, Γ).
 
@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from efw_ros import calculix  # noqa: E402
-from efw_ros.fem import solve_modes  # noqa: E402
-from efw_ros.wing_config import Mesh, load_wing_config  # noqa: E402
+from efw_ros.core.fem import solve_modes  # noqa: E402
+from efw_ros.core.wing_config import Mesh, load_wing_config  # noqa: E402
 
 PAPER_F = [2.56, 6.81, 16.57, 27.11, 44.33, 59.24, 68.65, 71.97, 102.52]      # Table 1 w/o mode 6
 PAPER_GIM = [0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0007, 0.0027, -0.0011, -0.0032]

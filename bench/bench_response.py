@@ -1,4 +1,4 @@
-"""Speed of the exact closed form (efw_ros.timeline / response / kinematics).
+"""Speed of the exact closed form (efw_ros.core.timeline / response / kinematics).
 
 1. The paper's scenario (Table 1–3, 10 modes) at 10,000 instants over 0–10 s: closed form
    (building the two segments + evaluating) against scipy's DOP853 at rtol 1e-12 of the same ODE,
@@ -24,9 +24,9 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from efw_ros import response  # noqa: E402
-from efw_ros.kinematics import deformed_positions, elastic_displacement  # noqa: E402
-from efw_ros.servo import FlapCommand, Servo  # noqa: E402
-from efw_ros.timeline import Timeline  # noqa: E402
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
+from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
+from efw_ros.core.timeline import Timeline  # noqa: E402
 
 F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
 GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])

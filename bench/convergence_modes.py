@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from efw_ros.fem import assemble, solve_modes  # noqa: E402
-from efw_ros.wing_config import Mesh, Support, load_wing_config  # noqa: E402
+from efw_ros.core.fem import assemble, solve_modes  # noqa: E402
+from efw_ros.core.wing_config import Mesh, Support, load_wing_config  # noqa: E402
 
 PAPER_F = [2.56, 6.81, 16.57, 27.11, 44.33, 59.24, 68.65, 71.97, 102.52]  # Table 1 without mode 6
 PAPER_GIM = [0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0007, 0.0027, -0.0011, -0.0032]

@@ -1,5 +1,5 @@
 """How much the paper's glide switch (servo restarted from rest, Eq. 30–33 + 56–57) differs from the
-exact chaining (γ, γ̇, η, η̇ all carried over: efw_ros.timeline) over the paper's scenario:
+exact chaining (γ, γ̇, η, η̇ all carried over: efw_ros.core.timeline) over the paper's scenario:
 sine γ_max = 30°, f = 1 Hz from rest, hold γ_glide = 5° from t_glide = 4.2 s, 10 s, Table 1/2 modes,
 servo ζ_c = 0.5, ω_c = 6 rad/s, ζ_r = 0.07 (Table 3).
 
@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from efw_ros import paper_solution as ps  # noqa: E402
-from efw_ros.modal_model import load_modal_model  # noqa: E402
+from efw_ros.core.modal_model import load_modal_model  # noqa: E402
 
 ZC, WC, GMAX, F_HZ, TG, GG = 0.5, 6.0, math.radians(30.0), 1.0, 4.2, math.radians(5.0)
 

@@ -26,8 +26,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import InputError
-from .timeline import NS, SegmentFollower, starts_at_rest
+from .core.errors import InputError
+from .core.timeline import NS, SegmentFollower, starts_at_rest
 from .topics import EFW_TOPICS
 
 MAX_GIF_FRAMES = 100
@@ -265,7 +265,7 @@ def extrapolated_rows(timeline, t_ns: np.ndarray) -> np.ndarray:
 def closed_form_points(model, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) from Timeline rows ``y`` (Eq. 58–62), the way
     wing_node computes them."""
-    from .kinematics import deformed_wing
+    from .core.kinematics import deformed_wing
     return deformed_wing(model.nodes, model.shapes, y[3:3 + model.n_modes], y[0])
 
 
@@ -489,7 +489,7 @@ def plot_first_cycle(rec: Recording, segments, model, t_ref_ns: int, path) -> Pa
     """Fig. 12 (and the rear view of Fig. 6): the recorded wing at nine instants of the first
     cycle, seen from behind (span to the right, z up, REP 103 frame of the clouds): the leading
     and trailing edges as recorded, and the rigid wing at the servo's γ (Eq. 62 with z^E = 0)."""
-    from .kinematics import deformed_positions
+    from .core.kinematics import deformed_positions
     plt = _plt()
     idx, period = first_cycle_indices(rec, segments)
     nsp, nch = _grid_shape(model)

@@ -25,8 +25,8 @@ import sys
 import time
 from typing import List, Tuple
 
-from .errors import InputError
-from .scenario import NS_PER_S, load_scenario, seconds_to_ns
+from .core.errors import InputError
+from .core.scenario import NS_PER_S, load_scenario, seconds_to_ns
 
 ANGLE_TOPIC = "flap_angle_cmd"
 SINE_TOPIC = "flap_sine_cmd"
@@ -54,7 +54,7 @@ def _make_player():
     from std_msgs.msg import Float64, Float64MultiArray
 
     from .node_params import declare, output_qos
-    from .wing_config import installed_config
+    from .core.wing_config import installed_config
 
     class CommandPlayer(Node):
         def __init__(self):

@@ -5,8 +5,8 @@ the first 1, 2, …, n modes over a flapping scenario. The modal equations (Eq. 
 and the servo does not depend on the modes, so η_r is the same whatever the number of modes kept:
 one exact timeline with n modes gives all the truncations as partial sums over r.
 
-``scenario`` is anything with ``.timeline(model) -> efw_ros.timeline.Timeline`` (e.g. a
-``efw_ros.scenario.Scenario``); ``None`` is the paper's case study, ``config/scenario_paper.yaml``
+``scenario`` is anything with ``.timeline(model) -> efw_ros.core.timeline.Timeline`` (e.g. a
+``efw_ros.core.scenario.Scenario``); ``None`` is the paper's case study, ``config/scenario_paper.yaml``
 (Table 3): γ_max = 30°, 1 Hz sine from rest, hold γ_glide = 5° from 4.2 s, servo ζ_c = 0.5,
 ω_c = 6 rad/s.
 """
@@ -18,9 +18,9 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InputError, require_finite
-from .scenario import load_scenario, seconds_to_ns
-from .wing_config import installed_config
+from .core.errors import InputError, require_finite
+from .core.scenario import load_scenario, seconds_to_ns
+from .core.wing_config import installed_config
 
 
 @dataclass(frozen=True)

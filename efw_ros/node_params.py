@@ -14,7 +14,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
-from .errors import InputError
+from .core.errors import InputError
 
 __all__ = ["declare", "segment_qos", "segment_subscription_qos", "output_qos", "run_node",
            "SampleGrid", "sample_grid", "HISTORY"]

@@ -15,7 +15,7 @@ The paper's scenario (Eq. 56–57) carries η_r, η̇_r over at the glide switch
 from rest* with the step formulas (Eq. 30–33, 47–54); ``paper_scenario`` reproduces that treatment
 (``restart="table4"``: Δγ = γ_glide as in Table 4, B11 = 0.1008; ``restart="eq30"``:
 Δγ = γ_glide − γ(t_glide) as Eq. 30 states). The exact chaining (γ, γ̇ carried over) is
-``efw_ros.timeline``; ``docs/errata.md`` quantifies the difference.
+``efw_ros.core.timeline``; ``docs/errata.md`` quantifies the difference.
 
 Plain floats in (rad, rad/s, s, kg·m), numpy arrays out; no ROS, no state. ``glide_restart`` /
 ``plot_glide_restart`` put the paper's chaining next to the exact timeline (docs/errata.md §3).
@@ -28,7 +28,7 @@ from typing import Dict, Iterable, Optional, Union
 
 import numpy as np
 
-from .errors import InputError, require_finite
+from .core.errors import InputError, require_finite
 
 #: The errata that can be fixed one at a time (docs/errata.md explains each).
 FIXES = (
@@ -309,7 +309,7 @@ def table4(omega_f=2.0 * math.pi, gamma_max=math.radians(30.0), gamma_glide=math
 
 @dataclass(frozen=True)
 class GlideRestart:
-    """The paper's scenario three ways on the same samples: ``exact`` (efw_ros.timeline: γ, γ̇, η,
+    """The paper's scenario three ways on the same samples: ``exact`` (efw_ros.core.timeline: γ, γ̇, η,
     η̇ carried over at the switch) and ``paper[restart]`` for each of ``RESTARTS`` (the corrected
     closed forms chained with the servo restarted from rest, so that only the restart differs)."""
 
@@ -337,9 +337,9 @@ def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), 
                   t_glide=4.2, gamma_glide=math.radians(5.0), t_end=10.0, dt=1e-3) -> GlideRestart:
     """The paper's scenario (Table 3 defaults) for ``model`` (omega, zeta, gim), sampled every
     ``dt`` from 0 to ``t_end`` [s]: exact chaining against the paper's two restart readings."""
-    from .scenario import seconds_to_ns
-    from .servo import FlapCommand, Servo
-    from .timeline import Timeline
+    from .core.scenario import seconds_to_ns
+    from .core.servo import FlapCommand, Servo
+    from .core.timeline import Timeline
 
     t_end = require_finite("t_end", t_end, positive=True)
     dt = require_finite("dt", dt, positive=True)

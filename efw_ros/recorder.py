@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Sequence
 
-from .errors import InputError
+from .core.errors import InputError
 from .topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
 
 STORAGES = ("mcap", "sqlite3")

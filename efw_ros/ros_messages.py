@@ -21,8 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import InputError
-from .servo import FlapCommand, Servo
+from .core.errors import InputError
+from .core.servo import FlapCommand, Servo
 
 NS_PER_S = 1_000_000_000
 

@@ -21,7 +21,7 @@ from typing import List
 
 import numpy as np
 
-from .errors import require_array
+from .core.errors import require_array
 
 
 def steady_amplitude(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:

@@ -18,11 +18,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from .errors import InputError
+from .core.errors import InputError
 from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_qos
 from .ros_messages import encode_segment, joint_state
-from .servo import FlapCommand, Servo
-from .timeline import Timeline
+from .core.servo import FlapCommand, Servo
+from .core.timeline import Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .errors import InputError, require_finite
-from .response import SegmentResponse
-from .servo import FlapCommand
+from .core.errors import InputError, require_finite
+from .core.response import SegmentResponse
+from .core.servo import FlapCommand
 
 FORCE_AMPLITUDE = 0.1      # N  (Section 5.3)
 FORCE_FREQUENCY_HZ = 1.0   # f(t) = 0.1 sin(2πt)
@@ -98,7 +98,7 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
                       node: int | None = None) -> PointForceCheck:
     """Fig. 8: w at point c under f(t) = 0.1 sin(2πt) N for 0 ≤ t ≤ 1 s, closed form on
     ``n_modes`` modes against the full-order Newmark transient (module docstring)."""
-    from .fem import assemble, solve_modes
+    from .core.fem import assemble, solve_modes
     zeta = require_finite("zeta", zeta, nonnegative=True)
     if zeta >= 1.0:
         raise InputError("zeta", f"must be < 1, got {zeta}")

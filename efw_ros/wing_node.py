@@ -19,13 +19,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from .errors import InputError
-from .kinematics import deformed_wing
-from .modal_model import wing_modal_model
+from .core.errors import InputError
+from .core.kinematics import deformed_wing
+from .core.modal_model import wing_modal_model
 from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
-from .servo import FlapCommand
-from .timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from .core.servo import FlapCommand
+from .core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 
 NODE_NAME = "wing_node"
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost

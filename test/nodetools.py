@@ -316,7 +316,7 @@ def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12,
     Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0 (a segment
     missing from ``segments`` fails the check)."""
     import numpy as np
-    from efw_ros.timeline import Timeline
+    from efw_ros.core.timeline import Timeline
     first = segments[0]
     e = np.zeros(0)
     omega, zeta, gim = (e, e, e) if model is None else (model.omega, model.zeta, model.gim)

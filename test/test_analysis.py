@@ -12,12 +12,12 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from efw_ros import bag_analysis as ba
-from efw_ros.kinematics import deformed_positions, elastic_displacement
-from efw_ros.modal_model import modal_model_for
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement
+from efw_ros.core.modal_model import modal_model_for
 from efw_ros.ros_messages import SEGMENT_LABEL, segment_values
-from efw_ros.scenario import Scenario
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.wing_config import load_wing_config
+from efw_ros.core.scenario import Scenario
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.wing_config import load_wing_config
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

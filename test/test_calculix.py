@@ -1,7 +1,7 @@
 """CalculiX cross-check of the plate + rod modal model, and the CalculiX deck writer and reader.
 
 The paper's wing (config/rrs_wing.yaml, 25 × 15) is written as a CalculiX deck (S8R shells, B32R
-rod), solved by ccx once per session, read back and compared with efw_ros.fem.solve_modes on the
+rod), solved by ccx once per session, read back and compared with efw_ros.core.fem.solve_modes on the
 same mesh and support, with analytic masses and with the paper's Table 1 / Table 2.
 """
 import math
@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from efw_ros import calculix
-from efw_ros.calculix import CalculixError, read_frequency_result, run_ccx, write_frequency_deck
-from efw_ros.errors import InputError
-from efw_ros.modal_model import load_modal_model
-from efw_ros.wing_config import Mesh, Rod, Support, load_wing_config
+from efw_ros.core import calculix
+from efw_ros.core.calculix import CalculixError, read_frequency_result, run_ccx, write_frequency_deck
+from efw_ros.core.errors import InputError
+from efw_ros.core.modal_model import load_modal_model
+from efw_ros.core.wing_config import Mesh, Rod, Support, load_wing_config
 
 ROOT = Path(__file__).resolve().parents[1]
 N_COMPARE = 9
@@ -48,7 +48,7 @@ def ccx_run(cfg, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def fem_model(cfg):
-    from efw_ros.fem import solve_modes
+    from efw_ros.core.fem import solve_modes
     return solve_modes(cfg)
 
 
@@ -178,7 +178,7 @@ def test_ccx_gim_equals_lumped_sum_phi_y_dm(ccx_run):
 
 
 # ---------------------------------------------------------------------------------------------
-# CalculiX against efw_ros.fem on the same mesh and support
+# CalculiX against efw_ros.core.fem on the same mesh and support
 # ---------------------------------------------------------------------------------------------
 
 def test_fem_frequencies_match_ccx(ccx_run, fem_model):
@@ -216,7 +216,7 @@ def test_fem_matches_ccx_for_other_supports_and_rods(cfg, tmp_path, variant):
     """The same comparison for other support intervals and rods (one 25 x 15 ccx run each).
     Measured (clamp 0-20 mm / no rod / whole root + tube): max |f ratio - 1| 0.61 / 1.19 / 0.67 %,
     MAC >= 0.999, |dGamma| <= 0.2 % of max|Gamma|."""
-    from efw_ros.fem import solve_modes
+    from efw_ros.core.fem import solve_modes
     c = replace(cfg, **VARIANTS[variant])
     ccx, _ = calculix.solve_modes_ccx(c, tmp_path, n_modes=N_COMPARE)
     ours = solve_modes(c)

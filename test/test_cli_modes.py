@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from efw_ros.modal_model import ModalModel
-from efw_ros.wing_config import load_wing_config
+from efw_ros.core.modal_model import ModalModel
+from efw_ros.core.wing_config import load_wing_config
 
 
 def efw(root, *args):

@@ -12,9 +12,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness, run_to_exit  # noqa: E402
 
 from efw_ros.command_player import ANGLE_TOPIC, SINE_TOPIC, command_messages  # noqa: E402
-from efw_ros.errors import InputError  # noqa: E402
-from efw_ros.scenario import Scenario, load_scenario  # noqa: E402
-from efw_ros.servo import FlapCommand, Servo  # noqa: E402
+from efw_ros.core.errors import InputError  # noqa: E402
+from efw_ros.core.scenario import Scenario, load_scenario  # noqa: E402
+from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
 initial_angle_deg: 0.0

@@ -15,11 +15,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness  # noqa: E402
 
 from efw_ros import bag_analysis as ba  # noqa: E402
-from efw_ros.kinematics import deformed_positions, elastic_displacement  # noqa: E402
-from efw_ros.modal_model import modal_model_for  # noqa: E402
-from efw_ros.scenario import load_scenario  # noqa: E402
-from efw_ros.timeline import Timeline  # noqa: E402
-from efw_ros.wing_config import load_wing_config  # noqa: E402
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
+from efw_ros.core.modal_model import modal_model_for  # noqa: E402
+from efw_ros.core.scenario import load_scenario  # noqa: E402
+from efw_ros.core.timeline import Timeline  # noqa: E402
+from efw_ros.core.wing_config import load_wing_config  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
 initial_angle_deg: 0.0

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from efw_ros.errors import InputError
-from efw_ros.fem import assemble, compute_modes, eigenmodes, plate_matrices, solve_modes
-from efw_ros.wing_config import Material, Mesh, Plate, Support, WingConfig, load_wing_config
+from efw_ros.core.errors import InputError
+from efw_ros.core.fem import assemble, compute_modes, eigenmodes, plate_matrices, solve_modes
+from efw_ros.core.wing_config import Material, Mesh, Plate, Support, WingConfig, load_wing_config
 
 # The paper's Table 1 (Hz) and Table 2 (kg·m); mode 6 (57.50 Hz, Γ = 0) is in-plane: a
 # plate-bending model has no such mode, so ours 1..9 are compared with the paper's 1-5, 7-10.
@@ -158,8 +158,8 @@ def test_point_clamp_without_rod_warns():
     """A single clamped node on a bare plate is a point clamp (mesh-dependent stiffness): warn."""
     import warnings as _w
     from dataclasses import replace
-    from efw_ros.fem import MeshDependentSupportWarning, assemble
-    from efw_ros.wing_config import Mesh, WingConfig
+    from efw_ros.core.fem import MeshDependentSupportWarning, assemble
+    from efw_ros.core.wing_config import Mesh, WingConfig
     bare = WingConfig(rod=None, mesh=Mesh(span_elements=4, chord_elements=3))
     with pytest.warns(MeshDependentSupportWarning, match="support.clamped"):
         assemble(bare)

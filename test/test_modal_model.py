@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from efw_ros import __version__
-from efw_ros.errors import InputError
-from efw_ros.fem import solve_modes
-from efw_ros.modal_model import FORMAT_VERSION, ModalModel, load_modal_model, modal_model_for
-from efw_ros.wing_config import Mesh, load_wing_config
+from efw_ros.core.errors import InputError
+from efw_ros.core.fem import solve_modes
+from efw_ros.core.modal_model import FORMAT_VERSION, ModalModel, load_modal_model, modal_model_for
+from efw_ros.core.wing_config import Mesh, load_wing_config
 
 
 @pytest.fixture(scope="module")
@@ -146,9 +146,9 @@ def test_unknown_suffix(tmp_path):
 @pytest.mark.parametrize("suffix", [".dat", ".frd"])
 def test_calculix_results_dispatch(tmp_path, monkeypatch, suffix):
     seen = []
-    fake = types.ModuleType("efw_ros.calculix")
+    fake = types.ModuleType("efw_ros.core.calculix")
     fake.read_frequency_result = lambda path: seen.append(path) or ModalModel(omega=[1.0], gim=[0.0], zeta=0.0, source="calculix")
-    monkeypatch.setitem(sys.modules, "efw_ros.calculix", fake)
+    monkeypatch.setitem(sys.modules, "efw_ros.core.calculix", fake)
     p = tmp_path / f"wing{suffix}"
     p.write_text("")
     assert load_modal_model(p).source == "calculix" and seen == [p]
@@ -159,7 +159,7 @@ def test_cached_solve(small_cfg, small, tmp_path, monkeypatch):
     path = tmp_path / f"modes_{small_cfg.digest()}.npz"
     assert path.is_file()
     np.testing.assert_allclose(m1.omega, small.omega, rtol=1e-12)
-    import efw_ros.fem as fem
+    import efw_ros.core.fem as fem
     real = fem.solve_modes
     calls = []
     monkeypatch.setattr(fem, "solve_modes", lambda cfg: calls.append(cfg) or real(cfg))

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.errors import InputError
-from efw_ros.response import SegmentResponse
-from efw_ros.servo import FlapCommand, Servo
+from efw_ros.core.errors import InputError
+from efw_ros.core.response import SegmentResponse
+from efw_ros.core.servo import FlapCommand, Servo
 
 TOL = 1e-9
 

@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from efw_ros.errors import InputError
-from efw_ros.modal_model import ModalModel
-from efw_ros.scenario import Scenario, load_scenario, scenario_from_dict
-from efw_ros.servo import FlapCommand, Servo
+from efw_ros.core.errors import InputError
+from efw_ros.core.modal_model import ModalModel
+from efw_ros.core.scenario import Scenario, load_scenario, scenario_from_dict
+from efw_ros.core.servo import FlapCommand, Servo
 
 ROOT = Path(__file__).resolve().parents[1]
 

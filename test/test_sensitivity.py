@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 from efw_ros import paper_solution as ps
 from efw_ros import sensitivity as sens
-from efw_ros.errors import InputError
+from efw_ros.core.errors import InputError
 
 
 def integrated_steady_amplitude(wf, wr, wc, zr, zc, gim, gmax):

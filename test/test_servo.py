@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from efw_ros.errors import InputError
-from efw_ros.response import SegmentResponse
-from efw_ros.servo import FlapCommand, Servo
+from efw_ros.core.errors import InputError
+from efw_ros.core.response import SegmentResponse
+from efw_ros.core.servo import FlapCommand, Servo
 
 
 def test_command_values():

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.ros_messages import decode_segment, stamp_ns
-from efw_ros.servo import FlapCommand, Servo
+from efw_ros.core.servo import FlapCommand, Servo
 from nodetools import ROOT, RosHarness, reference_timeline, run_to_exit, start_node
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

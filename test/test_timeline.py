@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.errors import InputError
-from efw_ros.modal_model import ModalModel
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.timeline import State, Timeline
+from efw_ros.core.errors import InputError
+from efw_ros.core.modal_model import ModalModel
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import State, Timeline
 
 F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
 GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
@@ -397,7 +397,7 @@ def _servo_segments():
 def test_follower_chains_published_segments_vs_integration():
     """SegmentFollower (wing_node and the bag replay): all segments → the full history; the
     middle one missing → the third re-synchronises γ, γ̇ and η carries over (vs integration)."""
-    from efw_ros.timeline import NOT_AT_REST, RESYNCHRONISED, STARTED, SegmentFollower
+    from efw_ros.core.timeline import NOT_AT_REST, RESYNCHRONISED, STARTED, SegmentFollower
     segs = _servo_segments()
     fol = SegmentFollower(OMEGA, 0.07, GIM)
     # a sine's first segment from γ = γ̇ = 0: the servo may have moved before, so η there is unknown
@@ -438,7 +438,7 @@ def test_follower_chains_published_segments_vs_integration():
 
 
 def test_follower_clock_jump_back_truncates_or_restarts():
-    from efw_ros.timeline import RESTARTED, TRUNCATED, SegmentFollower
+    from efw_ros.core.timeline import RESTARTED, TRUNCATED, SegmentFollower
     segs = _servo_segments()
     fol = SegmentFollower(OMEGA, 0.07, GIM)
     for s in segs:

@@ -11,11 +11,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
-from efw_ros.kinematics import deformed_positions, elastic_displacement
-from efw_ros.modal_model import load_modal_model
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement
+from efw_ros.core.modal_model import load_modal_model
 from efw_ros.ros_messages import cloud_array, decode_segment, stamp_ns
-from efw_ros.servo import FlapCommand
-from efw_ros.modal_model import wing_modal_model
+from efw_ros.core.servo import FlapCommand
+from efw_ros.core.modal_model import wing_modal_model
 from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -271,7 +271,7 @@ def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(mod
     the history there and chains from its state; a clock jump back before the kept history
     restarts the wing at rest, holding the last command's angle."""
     from efw_ros.ros_messages import ServoSegment, encode_segment
-    from efw_ros.servo import Servo
+    from efw_ros.core.servo import Servo
     ros = RosHarness("wing_past_test")
     wing = None
     try:

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 HELP = "the paper's scenario through servo_node, wing_node, recorder and command_player, analysed into out/demo/"
 
@@ -118,9 +118,9 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 def run(args) -> int:
     from ..bag_analysis import writable_dir, analyze
-    from ..modal_model import default_cache_dir, modal_model_for, wing_modal_model
-    from ..scenario import load_scenario
-    from ..wing_config import installed_config, load_wing_config
+    from ..core.modal_model import default_cache_dir, modal_model_for, wing_modal_model
+    from ..core.scenario import load_scenario
+    from ..core.wing_config import installed_config, load_wing_config
 
     t_start = time.monotonic()
 

@@ -26,19 +26,19 @@ def _finite(v):
 
 
 def run(args) -> int:
-    from ..errors import InputError
-    from ..wing_config import installed_config, load_wing_config
+    from ..core.errors import InputError
+    from ..core.wing_config import installed_config, load_wing_config
 
     fe = None
     if args.model:
-        from ..modal_model import load_modal_model
+        from ..core.modal_model import load_modal_model
         model = load_modal_model(args.model)
         if args.modes is not None:
             if not 1 <= args.modes <= model.n_modes:
                 raise InputError("--modes", f"must be in 1..{model.n_modes} for {args.model}, got {args.modes}")
             model = model.truncated(args.modes)
     else:
-        from ..fem import assemble, solve_modes
+        from ..core.fem import assemble, solve_modes
         cfg = load_wing_config(args.config if args.config else installed_config("rrs_wing.yaml"))
         fe = assemble(cfg)
         model = solve_modes(cfg, n_modes=args.modes, fe=fe)

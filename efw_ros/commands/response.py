@@ -21,10 +21,10 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from ..errors import InputError, require_finite
-    from ..modal_model import load_modal_model, modal_model_for
-    from ..scenario import load_scenario, seconds_to_ns
-    from ..wing_config import installed_config, load_wing_config
+    from ..core.errors import InputError, require_finite
+    from ..core.modal_model import load_modal_model, modal_model_for
+    from ..core.scenario import load_scenario, seconds_to_ns
+    from ..core.wing_config import installed_config, load_wing_config
 
     if args.modes is not None:
         model = load_modal_model(args.modes)

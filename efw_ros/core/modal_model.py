@@ -1,8 +1,8 @@
 """The wing's modal model: natural frequencies ω_r, mode shapes φ_r, generalised inertial moments
 Γ_r (Eq. 16) and modal damping ζ_r, and the files that hold them.
 
-Sources: the plate + rod finite-element model (``efw_ros.fem``), the paper's tables
-(``config/paper_modes.yaml``, Table 1 and Table 2) or a CalculiX result (``efw_ros.calculix``).
+Sources: the plate + rod finite-element model (``efw_ros.core.fem``), the paper's tables
+(``config/paper_modes.yaml``, Table 1 and Table 2) or a CalculiX result (``efw_ros.core.calculix``).
 
 Mode shapes are the out-of-plane displacement w (+z, the wing frame of docs/architecture.md) of the
 mass-normalised modes (φᵀMφ = 1) at the mesh nodes, in the node order
@@ -155,7 +155,7 @@ class ModalModel:
     # -- files --------------------------------------------------------------------------------
     def save(self, path) -> Path:
         """Write the documented ``.npz`` (atomically: a temporary file then rename)."""
-        from . import __version__
+        from .. import __version__
         p = Path(path)
         data = dict(format_version=np.int64(FORMAT_VERSION), kind=np.str_(KIND),
                     efw_ros_version=np.str_(__version__), omega=self.omega, gim=self.gim,

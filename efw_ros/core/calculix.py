@@ -102,7 +102,7 @@ def write_frequency_deck(cfg: WingConfig, path, n_modes: Optional[int] = None) -
     ids, _ = mesh_node_ids(cfg)
 
     out = ["*HEADING", f"efw_ros wing {ns}x{nc} (span x chord elements), config digest {cfg.digest()}",
-           "** Written by efw_ros.calculix.write_frequency_deck. Frame: x aft from the leading edge,",
+           "** Written by efw_ros.core.calculix.write_frequency_deck. Frame: x aft from the leading edge,",
            "** y along the span from the root, z up. Node id k+1 = our FE node k = j*(n_chord+1)+i.",
            "*NODE, NSET=NALL"]
     for (I, J), n in sorted(ids.items(), key=lambda kv: kv[1]):

@@ -214,7 +214,7 @@ def installed_config(name: str) -> Path:
     """Path of a file under the package's config/ (the installed share/efw_ros/config, else the
     source tree's config/)."""
     here = Path(__file__).resolve().parent
-    candidates = [here.parent / "config" / name]
+    candidates = [here.parent.parent / "config" / name]
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.insert(0, Path(get_package_share_directory("efw_ros")) / "config" / name)

@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from efw_ros.ros_messages import decode_segment, stamp_ns  # noqa: E402
-from efw_ros.core.modal_model import wing_modal_model  # noqa: E402
+from efw_ros.core.model_sources import wing_modal_model  # noqa: E402
 from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

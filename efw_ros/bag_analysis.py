@@ -18,8 +18,6 @@ t0: it assumes the clock did not jump back during the recording.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -27,6 +25,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .core.errors import InputError
+from .core.resources import writable_dir
 from .core.timeline import NS, SegmentFollower, starts_at_rest
 from .topics import EFW_TOPICS
 
@@ -561,20 +560,6 @@ def animate(rec: Recording, model, t_ref_ns: int, path, max_frames: int = MAX_GI
 
 
 # -- the whole analysis ------------------------------------------------------------------------
-def writable_dir(out) -> Path:
-    """``out`` created if needed and checked writable (InputError('out', ...) otherwise); also the
-    output directory of ``efw figures`` and ``efw demo``."""
-    d = Path(out)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=".efw_write_test")
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as exc:
-        raise InputError("out", f"cannot write into {d}: {exc.strerror or exc}") from None
-    return d
-
-
 @dataclass
 class Analysis:
     recording: Recording

@@ -54,7 +54,7 @@ def _make_player():
     from std_msgs.msg import Float64, Float64MultiArray
 
     from .node_params import declare, output_qos
-    from .core.wing_config import installed_config
+    from .core.resources import installed_config
 
     class CommandPlayer(Node):
         def __init__(self):

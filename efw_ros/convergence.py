@@ -20,7 +20,7 @@ import numpy as np
 
 from .core.errors import InputError, require_finite
 from .core.scenario import load_scenario, seconds_to_ns
-from .core.wing_config import installed_config
+from .core.resources import installed_config
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray
 
 from .core.errors import InputError
 from .core.kinematics import deformed_wing
-from .core.modal_model import wing_modal_model
+from .core.model_sources import wing_modal_model
 from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_subscription_qos
 from .ros_messages import decode_segment, joint_state, point_cloud
 from .core.servo import FlapCommand

@@ -17,7 +17,7 @@ import pytest
 from efw_ros.core import calculix
 from efw_ros.core.calculix import CalculixError, read_frequency_result, run_ccx, write_frequency_deck
 from efw_ros.core.errors import InputError
-from efw_ros.core.modal_model import load_modal_model
+from efw_ros.core.model_sources import load_modal_model
 from efw_ros.core.wing_config import Mesh, Rod, Support, load_wing_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ from nodetools import NodeProcess, RosHarness  # noqa: E402
 
 from efw_ros import bag_analysis as ba  # noqa: E402
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
-from efw_ros.core.modal_model import modal_model_for  # noqa: E402
+from efw_ros.core.model_sources import modal_model_for  # noqa: E402
 from efw_ros.core.scenario import load_scenario  # noqa: E402
 from efw_ros.core.timeline import Timeline  # noqa: E402
 from efw_ros.core.wing_config import load_wing_config  # noqa: E402

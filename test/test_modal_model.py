@@ -1,15 +1,16 @@
-"""ModalModel: validation, npz round trip, table files, dispatch and the cached FEM solve."""
+"""ModalModel (validation, npz round trip) and its sources (model_sources: table files, dispatch,
+the cached FEM solve)."""
 import dataclasses as dc
-import sys
-import types
 
 import numpy as np
 import pytest
 
 from efw_ros import __version__
+from efw_ros.core import calculix
 from efw_ros.core.errors import InputError
 from efw_ros.core.fem import solve_modes
-from efw_ros.core.modal_model import FORMAT_VERSION, ModalModel, load_modal_model, modal_model_for
+from efw_ros.core.modal_model import FORMAT_VERSION, ModalModel
+from efw_ros.core.model_sources import load_modal_model, modal_model_for
 from efw_ros.core.wing_config import Mesh, load_wing_config
 
 
@@ -146,9 +147,8 @@ def test_unknown_suffix(tmp_path):
 @pytest.mark.parametrize("suffix", [".dat", ".frd"])
 def test_calculix_results_dispatch(tmp_path, monkeypatch, suffix):
     seen = []
-    fake = types.ModuleType("efw_ros.core.calculix")
-    fake.read_frequency_result = lambda path: seen.append(path) or ModalModel(omega=[1.0], gim=[0.0], zeta=0.0, source="calculix")
-    monkeypatch.setitem(sys.modules, "efw_ros.core.calculix", fake)
+    monkeypatch.setattr(calculix, "read_frequency_result",
+                        lambda path: seen.append(path) or ModalModel(omega=[1.0], gim=[0.0], zeta=0.0, source="calculix"))
     p = tmp_path / f"wing{suffix}"
     p.write_text("")
     assert load_modal_model(p).source == "calculix" and seen == [p]

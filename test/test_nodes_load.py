@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.ros_messages import decode_segment, stamp_ns
-from efw_ros.core.modal_model import wing_modal_model
+from efw_ros.core.model_sources import wing_modal_model
 from nodetools import RosHarness, reference_timeline, start_node
 
 SEGMENT_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

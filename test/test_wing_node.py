@@ -12,10 +12,10 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
-from efw_ros.core.modal_model import load_modal_model
+from efw_ros.core.model_sources import load_modal_model
 from efw_ros.ros_messages import cloud_array, decode_segment, stamp_ns
 from efw_ros.core.servo import FlapCommand
-from efw_ros.core.modal_model import wing_modal_model
+from efw_ros.core.model_sources import wing_modal_model
 from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

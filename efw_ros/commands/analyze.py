@@ -20,7 +20,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..bag_analysis import analyze, read_bag
-    from ..core.modal_model import wing_modal_model
+    from ..core.model_sources import wing_modal_model
 
     rec = read_bag(args.bag)
     n_modes = args.n_modes

@@ -117,10 +117,12 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 
 def run(args) -> int:
-    from ..bag_analysis import writable_dir, analyze
-    from ..core.modal_model import default_cache_dir, modal_model_for, wing_modal_model
+    from ..bag_analysis import analyze
+    from ..core.resources import writable_dir
+    from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
     from ..core.scenario import load_scenario
-    from ..core.wing_config import installed_config, load_wing_config
+    from ..core.wing_config import load_wing_config
+    from ..core.resources import installed_config
 
     t_start = time.monotonic()
 

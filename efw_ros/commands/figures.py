@@ -12,13 +12,14 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..bag_analysis import writable_dir
+    from ..core.resources import writable_dir
     from ..convergence import mode_convergence, plot_mode_convergence
-    from ..core.modal_model import modal_model_for
+    from ..core.model_sources import modal_model_for
     from ..plotting import plot_mode_shapes
     from ..sensitivity import plot_sensitivity
     from ..verification import plot_point_force_check, point_force_check
-    from ..core.wing_config import installed_config, load_wing_config
+    from ..core.wing_config import load_wing_config
+    from ..core.resources import installed_config
 
     out = writable_dir(args.out)
     cfg = load_wing_config(args.config if args.config else installed_config("rrs_wing.yaml"))

@@ -27,11 +27,12 @@ def _finite(v):
 
 def run(args) -> int:
     from ..core.errors import InputError
-    from ..core.wing_config import installed_config, load_wing_config
+    from ..core.wing_config import load_wing_config
+    from ..core.resources import installed_config
 
     fe = None
     if args.model:
-        from ..core.modal_model import load_modal_model
+        from ..core.model_sources import load_modal_model
         model = load_modal_model(args.model)
         if args.modes is not None:
             if not 1 <= args.modes <= model.n_modes:

@@ -22,9 +22,10 @@ def run(args) -> int:
     import numpy as np
 
     from ..core.errors import InputError, require_finite
-    from ..core.modal_model import load_modal_model, modal_model_for
+    from ..core.model_sources import load_modal_model, modal_model_for
     from ..core.scenario import load_scenario, seconds_to_ns
-    from ..core.wing_config import installed_config, load_wing_config
+    from ..core.wing_config import load_wing_config
+    from ..core.resources import installed_config
 
     if args.modes is not None:
         model = load_modal_model(args.modes)

@@ -1,8 +1,9 @@
 """The wing's modal model: natural frequencies ω_r, mode shapes φ_r, generalised inertial moments
-Γ_r (Eq. 16) and modal damping ζ_r, and the files that hold them.
+Γ_r (Eq. 16) and modal damping ζ_r, and its own ``.npz`` file.
 
-Sources: the plate + rod finite-element model (``efw_ros.core.fem``), the paper's tables
-(``config/paper_modes.yaml``, Table 1 and Table 2) or a CalculiX result (``efw_ros.core.calculix``).
+This is the bottom of the model's sources: the plate + rod finite-element model (``fem``), the
+paper's tables (``modal_tables``) and CalculiX results (``calculix``) each build a ModalModel, and
+``model_sources`` picks one of them for a file or a wing config. Nothing here imports them.
 
 Mode shapes are the out-of-plane displacement w (+z, the wing frame of docs/architecture.md) of the
 mass-normalised modes (φᵀMφ = 1) at the mesh nodes, in the node order
@@ -27,7 +28,6 @@ k = j·(n_chord+1) + i (i along the chord from the leading edge, j along the spa
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import tempfile
@@ -37,7 +37,8 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import InputError, load_yaml, require_array, require_finite
+from .. import __version__
+from .errors import InputError, require_array, require_finite
 
 FORMAT_VERSION = 1
 KIND = "efw_ros.modal_model"
@@ -155,7 +156,6 @@ class ModalModel:
     # -- files --------------------------------------------------------------------------------
     def save(self, path) -> Path:
         """Write the documented ``.npz`` (atomically: a temporary file then rename)."""
-        from .. import __version__
         p = Path(path)
         data = dict(format_version=np.int64(FORMAT_VERSION), kind=np.str_(KIND),
                     efw_ros_version=np.str_(__version__), omega=self.omega, gim=self.gim,
@@ -216,112 +216,3 @@ class ModalModel:
                    total_mass=scalar("total_mass"), inertia_hinge=scalar("inertia_hinge"),
                    source=str(scalar("source")), input_digest=str(scalar("input_digest", "")),
                    grid=None if "grid" not in data else tuple(int(v) for v in data["grid"].ravel()))
-
-
-def _load_tables(path: Path) -> ModalModel:
-    """Modal tables from YAML: frequencies_hz, gim_kg_m, damping (one value or one per mode),
-    optionally total_mass_kg and inertia_hinge_kg_m2. No mode shapes."""
-    data = load_yaml(path, "modal_tables")
-    if not isinstance(data, dict):
-        raise InputError("modal_tables", f"expected a mapping in {path}")
-    allowed = {"frequencies_hz", "gim_kg_m", "damping", "total_mass_kg", "inertia_hinge_kg_m2"}
-    bad = set(data) - allowed
-    if bad:
-        raise InputError(sorted(bad)[0], f"unknown key in {path} (expected {sorted(allowed)})")
-    for key in ("frequencies_hz", "gim_kg_m"):
-        if key not in data:
-            raise InputError(key, f"missing from {path}")
-        if not isinstance(data[key], list):
-            raise InputError(key, f"expected a list of numbers, got {data[key]!r}")
-    f = require_array("frequencies_hz", data["frequencies_hz"], positive=True)
-    gim = require_array("gim_kg_m", data["gim_kg_m"], f.shape[0])
-    d = data.get("damping", 0.0)
-    zeta = require_array("damping", d if isinstance(d, list) else [d] * f.shape[0], f.shape[0])
-    if not np.all((zeta >= 0) & (zeta < 1)):
-        raise InputError("damping", "modal damping ratios must be in [0, 1)")
-    tm = require_finite("total_mass_kg", data["total_mass_kg"], positive=True) if "total_mass_kg" in data else math.nan
-    ih = (require_finite("inertia_hinge_kg_m2", data["inertia_hinge_kg_m2"], positive=True)
-          if "inertia_hinge_kg_m2" in data else math.nan)
-    return ModalModel(omega=2.0 * math.pi * f, gim=gim, zeta=zeta, total_mass=tm, inertia_hinge=ih,
-                      source="table", input_digest=hashlib.sha256(path.read_bytes()).hexdigest())
-
-
-def load_modal_model(path) -> ModalModel:
-    """A modal model from a file: ``.npz`` (ModalModel.save), ``.yaml``/``.yml`` (tables such as
-    config/paper_modes.yaml) or a CalculiX ``.dat``/``.frd`` frequency result."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError("modal_model", f"no such file: {p}")
-    suffix = p.suffix.lower()
-    if suffix == ".npz":
-        return ModalModel.load(p)
-    if suffix in (".yaml", ".yml"):
-        return _load_tables(p)
-    if suffix in (".dat", ".frd"):
-        from .calculix import read_frequency_result
-        return read_frequency_result(p)
-    raise InputError("modal_model", f"unknown file type {suffix!r} (expected .npz, .yaml, .yml, .dat or .frd)")
-
-
-def default_cache_dir() -> Path:
-    """$EFW_CACHE_DIR, else ~/.cache/efw_ros."""
-    env = os.environ.get("EFW_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "efw_ros"
-
-
-def modal_model_for(cfg, cache_dir=None) -> ModalModel:
-    """The FEM modal model of ``cfg`` (cfg.modes.count modes, cfg.modes.damping), cached as
-    ``<cache_dir>/modes_<cfg.digest()>.npz``; a stale or corrupt cache file is recomputed."""
-    from .fem import solve_modes
-    digest = cfg.digest()
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / f"modes_{digest}.npz"
-    if path.is_file():
-        try:
-            model = ModalModel.load(path)
-            if model.source == "fem" and model.input_digest == digest and model.n_modes == cfg.modes.count:
-                return model
-        except InputError:
-            pass
-    model = solve_modes(cfg)
-    try:
-        model.save(path)
-    except OSError:
-        pass  # an unwritable cache is not an error: the model is still correct
-    return model
-
-
-def wing_modal_model(wing_config: str = "", modes_file: str = "", n_modes: int = 10,
-                     modal_damping: Sequence[float] = (0.07,), cache_dir: str = "") -> ModalModel:
-    """The modal model that drives wing/points (wing_node, efw analyze, efw demo): the first
-    ``n_modes`` modes of ``modes_file`` (.npz or a CalculiX result) or of the FEM solve of
-    ``wing_config`` (default: the installed config/rrs_wing.yaml; cached), with damping
-    ``modal_damping`` (one value or one per mode). Bad input raises InputError naming the
-    parameter."""
-    from .wing_config import Modes, installed_config, load_wing_config
-    if wing_config and modes_file:
-        raise InputError("modes_file", "give either wing_config or modes_file, not both")
-    if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 1:
-        raise InputError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
-    if modes_file:
-        model = load_modal_model(modes_file)
-        if model.shapes is None or model.nodes is None:
-            raise InputError("modes_file", f"{modes_file} has no mode shapes and nodes; wing/points needs them "
-                                           "(a frequency table cannot drive wing_node)")
-        if n_modes > model.n_modes:
-            raise InputError("n_modes", f"{n_modes} requested but {modes_file} holds {model.n_modes} modes")
-    else:
-        cfg = load_wing_config(wing_config or installed_config("rrs_wing.yaml"))
-        if n_modes > cfg.modes.count:
-            cfg = replace(cfg, modes=Modes(count=n_modes, damping=(cfg.modes.damping_per_mode()[0],)))
-        model = modal_model_for(cfg, cache_dir or None)
-        if model.shapes is None or model.nodes is None:
-            raise InputError("wing_config", "the FEM model came without mode shapes")
-    model = model.truncated(n_modes)
-    z = [float(v) for v in modal_damping]
-    if len(z) not in (1, n_modes):
-        raise InputError("modal_damping", f"give one value or {n_modes} (one per mode), got {len(z)}")
-    for i, v in enumerate(z):
-        if not (math.isfinite(v) and 0.0 <= v < 1.0):
-            raise InputError(f"modal_damping[{i}]", f"must be in [0, 1), got {v}")
-    return model.with_damping(z[0] if len(z) == 1 else z)

@@ -208,21 +208,3 @@ def from_dict(data: dict) -> WingConfig:
 def load_wing_config(path) -> WingConfig:
     """Read and validate a wing YAML file."""
     return from_dict(load_yaml(path, "wing_config"))
-
-
-def installed_config(name: str) -> Path:
-    """Path of a file under the package's config/ (the installed share/efw_ros/config, else the
-    source tree's config/)."""
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent.parent / "config" / name]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.insert(0, Path(get_package_share_directory("efw_ros")) / "config" / name)
-    except Exception:
-        pass
-    import sys
-    candidates.append(Path(sys.prefix) / "share" / "efw_ros" / "config" / name)
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise InputError("config", f"{name} not found in {[str(c) for c in candidates]}")

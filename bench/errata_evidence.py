@@ -1,7 +1,7 @@
 """Evidence for docs/errata.md: each printed formula of the paper (Eq. 21–54) against the exact
 solution (solve_ivp, rtol 1e-12) of the same problem, one erratum at a time.
 
-For each erratum X: the closed forms with every *other* erratum fixed (efw_ros.paper_solution,
+For each erratum X: the closed forms with every *other* erratum fixed (efw_ros.paper.paper_solution,
 fixes = FIXES − {X}) against the exact solution; "all fixed" is the floor. The glide is chained as
 the paper does (servo restarted from rest, restart="table4"), in the closed forms *and* in the
 reference, so only the formulas are compared here (bench/glide_restart.py measures the restart).
@@ -16,7 +16,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from efw_ros import paper_solution as ps  # noqa: E402
+from efw_ros.paper import paper_solution as ps  # noqa: E402
 
 TABLE1_HZ = [2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52]
 TABLE2 = [0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032]

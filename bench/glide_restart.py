@@ -8,7 +8,7 @@ restart differs): "table4" Δγ = γ_glide (Table 4's B11 = 0.1008: γ restarts 
 Δγ = γ_glide − γ(t_glide) (Eq. 30: γ continuous, γ̇ reset to 0). Prints max differences after
 t_glide for γ, γ̈ and η_1 (absolute, and relative to max|exact| after t_glide), checks the
 timeline against solve_ivp (rtol 1e-12), and writes docs/figures/glide_restart.png
-(efw_ros.paper_solution.glide_restart / plot_glide_restart).
+(efw_ros.paper.paper_solution.glide_restart / plot_glide_restart).
 
 Run: .venv/bin/python bench/glide_restart.py [--out docs/figures/glide_restart.png]
 """
@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros import paper_solution as ps  # noqa: E402
+from efw_ros.paper import paper_solution as ps  # noqa: E402
 from efw_ros.core.model_sources import load_modal_model  # noqa: E402
 
 ZC, WC, GMAX, F_HZ, TG, GG = 0.5, 6.0, math.radians(30.0), 1.0, 4.2, math.radians(5.0)

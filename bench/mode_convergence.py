@@ -1,6 +1,6 @@
 """Mode-count convergence like the paper's Fig. 11: the elastic displacement z^E (w, +z up) of the
 most-displaced node of the FEM wing (config/rrs_wing.yaml) over the paper's scenario (Table 3,
-10 s) with 1..10 modes, via efw_ros.convergence.mode_convergence (exact timeline).
+10 s) with 1..10 modes, via efw_ros.paper.convergence.mode_convergence (exact timeline).
 
 Prints max|z^E| per mode count and the relative differences to 10 modes (of the peak, and the
 largest difference of the history), and writes docs/figures/mode_convergence.png. The paper's
@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros.convergence import mode_convergence, plot_mode_convergence  # noqa: E402
+from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence  # noqa: E402
 from efw_ros.core.model_sources import modal_model_for  # noqa: E402
 from efw_ros.core.wing_config import load_wing_config  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Mode-count convergence (efw_ros.convergence) against an independent integration (solve_ivp) of
+"""Mode-count convergence (efw_ros.paper.convergence) against an independent integration (solve_ivp) of
 the servo + the first three FEM modes over the paper's scenario."""
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.convergence import mode_convergence, plot_mode_convergence
+from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence
 from efw_ros.core.errors import InputError
 from efw_ros.core.model_sources import modal_model_for
 from efw_ros.core.wing_config import load_wing_config

@@ -1,4 +1,4 @@
-"""The paper's printed closed forms (efw_ros.paper_solution) against Table 4 and against an
+"""The paper's printed closed forms (efw_ros.paper.paper_solution) against Table 4 and against an
 independent numerical integration (solve_ivp, DOP853, rtol 1e-12) of Eq. 9/15/17."""
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros import paper_solution as ps
+from efw_ros.paper import paper_solution as ps
 from efw_ros.core.errors import InputError
 
 # Table 3 and the first three modes of Table 1 / Table 2

@@ -1,4 +1,4 @@
-"""Steady amplitude A1 (efw_ros.sensitivity, Eq. 43) against the steady state of a long independent
+"""Steady amplitude A1 (efw_ros.paper.sensitivity, Eq. 43) against the steady state of a long independent
 integration (solve_ivp) of the servo (Eq. 17) driving one mode (Eq. 9, 15), and the resonance limit."""
 import math
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros import paper_solution as ps
-from efw_ros import sensitivity as sens
+from efw_ros.paper import paper_solution as ps
+from efw_ros.paper import sensitivity as sens
 from efw_ros.core.errors import InputError
 
 

@@ -13,11 +13,11 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..core.resources import writable_dir
-    from ..convergence import mode_convergence, plot_mode_convergence
+    from ..paper.convergence import mode_convergence, plot_mode_convergence
     from ..core.model_sources import modal_model_for
     from ..plotting import plot_mode_shapes
-    from ..sensitivity import plot_sensitivity
-    from ..verification import plot_point_force_check, point_force_check
+    from ..paper.sensitivity import plot_sensitivity
+    from ..paper.verification import plot_point_force_check, point_force_check
     from ..core.wing_config import load_wing_config
     from ..core.resources import installed_config
 
@@ -31,7 +31,7 @@ def run(args) -> int:
     conv = mode_convergence(model)
     written.append(plot_mode_convergence(conv, out / "fig11_mode_convergence.png"))
     try:
-        from ..paper_solution import plot_glide_restart
+        from ..paper.paper_solution import plot_glide_restart
     except ImportError:
         plot_glide_restart = None
     if plot_glide_restart is not None:

@@ -18,9 +18,10 @@ from typing import Optional
 
 import numpy as np
 
-from .core.errors import InputError, require_finite
-from .core.scenario import load_scenario, seconds_to_ns
-from .core.resources import installed_config
+from ..core.errors import InputError, require_finite
+from ..core.scenario import load_scenario, seconds_to_ns
+from ..core.resources import installed_config
+from ..plotting import pyplot, save_figure
 
 
 @dataclass(frozen=True)
@@ -80,8 +81,6 @@ def mode_convergence(model, scenario=None, node: Optional[int] = None, n_max: Op
 def plot_mode_convergence(result: ModeConvergence, path) -> Path:
     """Two panels: z^E(t) at the node with 1, 2, 3 and all modes; max|z^E| and its relative
     difference to all modes against the mode count (cf. the paper's Fig. 11)."""
-    from .plotting import pyplot, save_figure
-
     plt = pyplot()
     n = result.z.shape[0]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))

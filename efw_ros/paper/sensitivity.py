@@ -21,7 +21,8 @@ from typing import List
 
 import numpy as np
 
-from .core.errors import require_array
+from ..core.errors import require_array
+from ..plotting import pyplot, save_figure
 
 
 def steady_amplitude(omega_f, omega_r, omega_c, zeta_r, zeta_c, gim=1.0, gamma_max=1.0) -> np.ndarray:
@@ -56,8 +57,6 @@ def plot_sensitivity(out_dir, zeta_c: float = 0.5) -> List[Path]:
     """Draw the paper's Fig. 2 (|A1| over ω_f/ω_r and ω_r/ω_c at ζ_r = 0.07 and 1e-5) and Fig. 3
     (|A1| at ω_f = ω_r = ω_c over ζ_r) into ``out_dir``; returns the two PNG paths."""
     from matplotlib.colors import LogNorm
-
-    from .plotting import pyplot, save_figure
 
     plt = pyplot()
     out = Path(out_dir)

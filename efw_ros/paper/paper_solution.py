@@ -28,7 +28,11 @@ from typing import Dict, Iterable, Optional, Union
 
 import numpy as np
 
-from .core.errors import InputError, require_finite
+from ..core.errors import InputError, require_finite
+from ..core.scenario import seconds_to_ns
+from ..core.servo import FlapCommand, Servo
+from ..core.timeline import Timeline
+from ..plotting import pyplot, save_figure
 
 #: The errata that can be fixed one at a time (docs/errata.md explains each).
 FIXES = (
@@ -337,10 +341,6 @@ def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), 
                   t_glide=4.2, gamma_glide=math.radians(5.0), t_end=10.0, dt=1e-3) -> GlideRestart:
     """The paper's scenario (Table 3 defaults) for ``model`` (omega, zeta, gim), sampled every
     ``dt`` from 0 to ``t_end`` [s]: exact chaining against the paper's two restart readings."""
-    from .core.scenario import seconds_to_ns
-    from .core.servo import FlapCommand, Servo
-    from .core.timeline import Timeline
-
     t_end = require_finite("t_end", t_end, positive=True)
     dt = require_finite("dt", dt, positive=True)
     t_glide = require_finite("t_glide", t_glide, nonnegative=True)
@@ -361,8 +361,6 @@ def glide_restart(model, zeta_c=0.5, omega_c=6.0, gamma_max=math.radians(30.0), 
 def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
     """Three panels γ, γ̈, η_1: exact chaining against the paper's restarts (a ``GlideRestart``,
     or a modal model to compute one with the Table 3 scenario). Returns the PNG path."""
-    from .plotting import pyplot, save_figure
-
     res = model_or_result if isinstance(model_or_result, GlideRestart) else glide_restart(model_or_result)
     plt = pyplot()
     t = res.t

@@ -20,10 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-from .core.errors import InputError, require_finite
-from .core.response import SegmentResponse
-from .core.servo import FlapCommand
+from ..core.errors import InputError, require_finite
+from ..core.fem import assemble, solve_modes
+from ..core.response import SegmentResponse
+from ..core.servo import FlapCommand
+from ..plotting import pyplot, save_figure
 
 FORCE_AMPLITUDE = 0.1      # N  (Section 5.3)
 FORCE_FREQUENCY_HZ = 1.0   # f(t) = 0.1 sin(2πt)
@@ -62,8 +66,6 @@ def newmark_point_force(k, m, c, dof: int, force, t_end: float, dt: float) -> np
     """Displacement of ``dof`` of M ü + C u̇ + K u = force(t) e_dof from rest, Newmark average
     acceleration (unconditionally stable, second order), at t = 0, dt, …, t_end. ``k``, ``m``
     sparse or dense; ``c`` dense or None."""
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
     n_steps = int(round(t_end / dt))
     a0, a1 = 4.0 / dt**2, 2.0 / dt
     if c is None:   # sparse throughout
@@ -98,7 +100,6 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
                       node: int | None = None) -> PointForceCheck:
     """Fig. 8: w at point c under f(t) = 0.1 sin(2πt) N for 0 ≤ t ≤ 1 s, closed form on
     ``n_modes`` modes against the full-order Newmark transient (module docstring)."""
-    from .core.fem import assemble, solve_modes
     zeta = require_finite("zeta", zeta, nonnegative=True)
     if zeta >= 1.0:
         raise InputError("zeta", f"must be < 1, got {zeta}")
@@ -134,7 +135,6 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
 
 def plot_point_force_check(check: PointForceCheck, path):
     """Fig. 8: closed form against the full-order transient at point c; returns the PNG path."""
-    from .plotting import pyplot, save_figure
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)
     ax.plot(check.t, 1e3 * check.w_full_order, "k-", lw=2.0, label=f"full-order FE transient ({check.n_dof} DOF)")

@@ -28,9 +28,9 @@ setup(
     entry_points={
         "console_scripts": [
             "efw = efw_ros.cli:main",
-            "servo_node = efw_ros.servo_node:main",
-            "wing_node = efw_ros.wing_node:main",
-            "command_player = efw_ros.command_player:main",
+            "servo_node = efw_ros.ros.servo_node:main",
+            "wing_node = efw_ros.ros.wing_node:main",
+            "command_player = efw_ros.ros.command_player:main",
         ],
     },
 )

@@ -33,7 +33,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from efw_ros.ros_messages import decode_segment, stamp_ns  # noqa: E402
+from efw_ros.interfaces.wire import decode_segment, stamp_ns  # noqa: E402
 from efw_ros.core.model_sources import wing_modal_model  # noqa: E402
 from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
 
@@ -51,8 +51,8 @@ def run_case(wing_config, rate, seconds, n_commands, cache_dir):
     params = {"publish_rate_hz": float(rate), "cache_dir": cache_dir}
     if wing_config:
         params["wing_config"] = wing_config
-    servo = start_node("efw_ros.servo_node", {"publish_rate_hz": 200.0})
-    wing = start_node("efw_ros.wing_node", params)
+    servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
+    wing = start_node("efw_ros.ros.wing_node", params)
     ros = RosHarness("bench_nodes")
     try:
         segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)

@@ -27,7 +27,7 @@ import numpy as np
 from .core.errors import InputError
 from .core.resources import writable_dir
 from .core.timeline import NS, SegmentFollower, starts_at_rest
-from .topics import EFW_TOPICS
+from .interfaces.topics import EFW_TOPICS
 
 MAX_GIF_FRAMES = 100
 PLOT_LEAD_S = 0.5     # histories start this long before the first command (the idle wait is cut)
@@ -78,7 +78,7 @@ def read_bag(path) -> Recording:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from .ros_messages import cloud_array, decode_segment, stamp_ns
+    from .interfaces.wire import cloud_array, decode_segment, stamp_ns
 
     p = Path(path)
     if p.name == "metadata.yaml":

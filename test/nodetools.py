@@ -149,7 +149,7 @@ class NodeProcess:
 
 
 def start_node(module: str, params: Optional[Dict[str, object]] = None, **kwargs) -> NodeProcess:
-    """Start ``module`` (e.g. 'efw_ros.servo_node') as a node process."""
+    """Start ``module`` (e.g. 'efw_ros.ros.servo_node') as a node process."""
     return NodeProcess(module, params, **kwargs)
 
 
@@ -304,14 +304,14 @@ class ClockDriver:
         self.t_ns = 0
 
     def set(self, t_ns: int):
-        from efw_ros.ros_messages import time_msg
+        from efw_ros.ros.messages import time_msg
         self.t_ns = int(t_ns)
         self.pub.publish(self._Clock(clock=time_msg(self.t_ns)))
 
 
 # -- references built from what the nodes published --------------------------------------------
 def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12, max_segments=None):
-    """A core Timeline chained from decoded ``servo/segment`` messages (ros_messages.ServoSegment),
+    """A core Timeline chained from decoded ``servo/segment`` messages (efw_ros.interfaces.wire.ServoSegment),
     the servo only (``model`` None) or with a ModalModel's modes from rest at the first segment.
     Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0 (a segment
     missing from ``segments`` fails the check)."""

@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 from efw_ros import bag_analysis as ba
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
 from efw_ros.core.model_sources import modal_model_for
-from efw_ros.ros_messages import SEGMENT_LABEL, segment_values
+from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
 from efw_ros.core.scenario import Scenario
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.wing_config import load_wing_config

@@ -11,7 +11,8 @@ from std_msgs.msg import Float64, Float64MultiArray
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness, run_to_exit  # noqa: E402
 
-from efw_ros.command_player import ANGLE_TOPIC, SINE_TOPIC, command_messages  # noqa: E402
+from efw_ros.interfaces.topics import ANGLE_CMD, SINE_CMD  # noqa: E402
+from efw_ros.ros.command_player import command_messages  # noqa: E402
 from efw_ros.core.errors import InputError  # noqa: E402
 from efw_ros.core.scenario import Scenario, load_scenario  # noqa: E402
 from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
@@ -27,8 +28,8 @@ commands:
 
 def test_paper_scenario_messages(config_dir):
     msgs = command_messages(load_scenario(config_dir / "scenario_paper.yaml"))
-    assert msgs == [(0, SINE_TOPIC, [math.radians(30.0), 1.0, 0.0]),
-                    (4_200_000_000, ANGLE_TOPIC, [math.radians(5.0)])]
+    assert msgs == [(0, SINE_CMD, [math.radians(30.0), 1.0, 0.0]),
+                    (4_200_000_000, ANGLE_CMD, [math.radians(5.0)])]
 
 
 def test_a_phase_cannot_be_played():
@@ -42,9 +43,9 @@ def test_plays_the_scenario_on_time_and_exits_0(tmp_path):
     path = tmp_path / "short.yaml"
     path.write_text(SHORT)
     with RosHarness("player_test") as h:
-        sines = h.subscribe(SINE_TOPIC, Float64MultiArray, 10)
-        angles = h.subscribe(ANGLE_TOPIC, Float64, 10)
-        with NodeProcess("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0}) as p:
+        sines = h.subscribe(SINE_CMD, Float64MultiArray, 10)
+        angles = h.subscribe(ANGLE_CMD, Float64, 10)
+        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0}) as p:
             assert p.wait(60) == 0, p.output()
             log = p.output()
         assert h.wait_for(lambda: len(sines) == 1 and len(angles) == 2, 5)
@@ -61,9 +62,9 @@ def test_start_time_parameter(tmp_path):
     path = tmp_path / "one.yaml"
     path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.2, hold: {angle_deg: 2.0}}\n")
     with RosHarness("player_start") as h:
-        angles = h.subscribe(ANGLE_TOPIC, Float64, 10)
+        angles = h.subscribe(ANGLE_CMD, Float64, 10)
         start = time.time() + 2.0
-        with NodeProcess("efw_ros.command_player", {"scenario": str(path), "start_time": start}) as p:
+        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "start_time": start}) as p:
             assert p.wait(60) == 0, p.output()
         assert h.wait_for(lambda: len(angles) == 1, 5)
         received_wall = time.time() - (time.monotonic_ns() - angles.items[0][0]) * 1e-9
@@ -73,9 +74,9 @@ def test_start_time_parameter(tmp_path):
 def test_no_subscriber_times_out_with_status_1(tmp_path):
     path = tmp_path / "short.yaml"
     path.write_text(SHORT)
-    rc, out = run_to_exit("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.5,
-                                                     "min_subscribers": 1}, remap={SINE_TOPIC: "nobody_sine",
-                                                                                   ANGLE_TOPIC: "nobody_angle"})
+    rc, out = run_to_exit("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.5,
+                                                     "min_subscribers": 1}, remap={SINE_CMD: "nobody_sine",
+                                                                                   ANGLE_CMD: "nobody_angle"})
     assert rc == 1 and "timed out" in out
 
 
@@ -83,7 +84,7 @@ def test_no_subscriber_times_out_with_status_1(tmp_path):
 def test_bad_scenario_exits_2(tmp_path, bad, field):
     (tmp_path / "phase.yaml").write_text(
         "servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, sine: {amplitude: 0.1, frequency_hz: 1, phase: 0.5}}\n")
-    rc, out = run_to_exit("efw_ros.command_player", {"scenario": str(tmp_path / bad)})
+    rc, out = run_to_exit("efw_ros.ros.command_player", {"scenario": str(tmp_path / bad)})
     assert rc == 2
     fatal = [line for line in out.splitlines() if "FATAL" in line]
     assert len(fatal) == 1 and field in fatal[0], out
@@ -94,7 +95,7 @@ def test_a_signal_mid_scenario_exits_130_without_traceback(tmp_path, sig):
     path = tmp_path / "long.yaml"
     path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, hold: {angle_deg: 1.0}}\n"
                     "  - {t: 60.0, hold: {angle_deg: 2.0}}\n")
-    with NodeProcess("efw_ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.0}) as p:
+    with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 0.0}) as p:
         deadline = time.monotonic() + 30
         while "t = 0.000 s" not in p.output() and p.alive() and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -49,14 +49,14 @@ def run(tmp_path_factory, config_dir):
     procs = [rec]
     try:
         _wait_output(rec, "recording into")
-        servo = NodeProcess("efw_ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0, "initial_angle": 0.0})
-        wingp = NodeProcess("efw_ros.wing_node", {"wing_config": str(wing), "cache_dir": str(cache)})
+        servo = NodeProcess("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0, "initial_angle": 0.0})
+        wingp = NodeProcess("efw_ros.ros.wing_node", {"wing_config": str(wing), "cache_dir": str(cache)})
         procs += [servo, wingp]
         _wait_output(servo, "holding")
         _wait_output(wingp, "publishing at")
         for topic in ("/servo/segment", "/joint_states", "/wing/points"):   # matched before the first command
             _wait_output(rec, f"first message on {topic}\n")
-        player = NodeProcess("efw_ros.command_player", {"scenario": str(scenario_path), "min_subscribers": 2,
+        player = NodeProcess("efw_ros.ros.command_player", {"scenario": str(scenario_path), "min_subscribers": 2,
                                                         "wait_for_subscribers": 30.0})
         procs.append(player)
         assert player.wait(60) == 0, player.output()

@@ -10,7 +10,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
-from efw_ros.ros_messages import decode_segment, stamp_ns
+from efw_ros.interfaces.wire import decode_segment, stamp_ns
 from efw_ros.core.model_sources import wing_modal_model
 from nodetools import RosHarness, reference_timeline, start_node
 
@@ -28,8 +28,8 @@ def rate_from_stamps(msgs, t_from, t_to):
 
 
 def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
-    servo = start_node("efw_ros.servo_node", {"publish_rate_hz": 200.0})
-    wing = start_node("efw_ros.wing_node", {"publish_rate_hz": 100.0, "cache_dir": str(tmp_path)})
+    servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
+    wing = start_node("efw_ros.ros.wing_node", {"publish_rate_hz": 100.0, "cache_dir": str(tmp_path)})
     ros = RosHarness("load_test")
     try:
         # raw (undecoded) subscriptions keep this process light; decoded after the run

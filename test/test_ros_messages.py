@@ -1,4 +1,4 @@
-"""Message conversions (efw_ros.ros_messages) and the publication grid against literal
+"""Message conversions (ros.messages, interfaces.wire) and the publication grid against literal
 values, rclpy's serialisation and the rosbags decoder."""
 import math
 
@@ -10,8 +10,9 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from efw_ros.core.errors import InputError
-from efw_ros.ros_messages import (SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, encode_segment,
-                                  joint_state, point_cloud, segment_from_values, stamp_ns, time_msg)
+from efw_ros.interfaces.wire import (SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, segment_from_values,
+                                     stamp_ns)
+from efw_ros.ros.messages import encode_segment, joint_state, point_cloud, time_msg
 from efw_ros.core.servo import FlapCommand, Servo
 
 T0 = 1_797_135_364_410_686_665  # ns: a present-day ROS time, beyond float64's exact integers
@@ -100,7 +101,7 @@ def test_point_cloud_layout_and_bytes():
 
 
 def test_sample_grid_keeps_the_nominal_stamps():
-    from efw_ros.node_params import SampleGrid
+    from efw_ros.ros.publication import SampleGrid
     g = SampleGrid(200.0, anchor_ns=1_000, max_burst=4)  # period 5 ms
     assert g.period_ns == 5_000_000
     assert g.due(999) == []                                  # before the anchor

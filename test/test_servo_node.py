@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from efw_ros.ros_messages import decode_segment, stamp_ns
+from efw_ros.interfaces.wire import decode_segment, stamp_ns
 from efw_ros.core.servo import FlapCommand, Servo
 from nodetools import ROOT, RosHarness, reference_timeline, run_to_exit, start_node
 
@@ -24,7 +24,7 @@ class ServoRig:
     """A servo_node process plus a harness subscribed to its outputs."""
 
     def __init__(self, params=None, **kwargs):
-        self.node = start_node("efw_ros.servo_node", params, **kwargs)
+        self.node = start_node("efw_ros.ros.servo_node", params, **kwargs)
         self.ros = RosHarness("servo_test")
         self.joints = self.ros.subscribe("joint_states", JointState, 1000)
         self.segs = self.ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
@@ -229,7 +229,7 @@ def test_bad_parameters_exit_nonzero_with_a_clear_message(tmp_path, params, extr
         f = tmp_path / "bad.yaml"
         f.write_text(extra)
         files = [f]
-    rc, out = run_to_exit("efw_ros.servo_node", params, params_files=files, timeout=30)
+    rc, out = run_to_exit("efw_ros.ros.servo_node", params, params_files=files, timeout=30)
     assert rc == 2, out
     assert "[FATAL]" in out and "Traceback" not in out
     fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
 from efw_ros.core.model_sources import load_modal_model
-from efw_ros.ros_messages import cloud_array, decode_segment, stamp_ns
+from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 from efw_ros.core.servo import FlapCommand
 from efw_ros.core.model_sources import wing_modal_model
 from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
@@ -38,7 +38,7 @@ class Rig:
     def __init__(self, wing_params, servo_params=None, start_wing=True, wing_files=()):
         self.ros = RosHarness("wing_test")
         self.wing_files = list(wing_files)
-        self.servo = start_node("efw_ros.servo_node", servo_params or {})
+        self.servo = start_node("efw_ros.ros.servo_node", servo_params or {})
         self.wing = None
         self.wing_params = wing_params
         self.segs = self.ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
@@ -54,7 +54,7 @@ class Rig:
             self.start_wing()
 
     def start_wing(self, wait=True):
-        self.wing = start_node("efw_ros.wing_node", self.wing_params, params_files=self.wing_files)
+        self.wing = start_node("efw_ros.ros.wing_node", self.wing_params, params_files=self.wing_files)
         if wait:
             assert self.ros.wait_for(lambda: len(self.points) >= 2 and len(self.modal) >= 2, 40), self.wing.output()
 
@@ -270,7 +270,8 @@ def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(mod
     rest starts the modes at rest (warned); a segment older than the wing's current one truncates
     the history there and chains from its state; a clock jump back before the kept history
     restarts the wing at rest, holding the last command's angle."""
-    from efw_ros.ros_messages import ServoSegment, encode_segment
+    from efw_ros.ros.messages import encode_segment
+    from efw_ros.interfaces.wire import ServoSegment
     from efw_ros.core.servo import Servo
     ros = RosHarness("wing_past_test")
     wing = None
@@ -282,7 +283,7 @@ def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(mod
         servo = Servo(0.5, 6.0)
         t = 1_000_000_000_000
         clock.set(t)
-        wing = start_node("efw_ros.wing_node", {"cache_dir": cache_dir, "use_sim_time": True})
+        wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache_dir, "use_sim_time": True})
         segs = [ServoSegment(t, FlapCommand.hold(0.1), servo, 0.1, 0.05)]     # not at rest: modes start at rest
         pub.publish(encode_segment(segs[0]))
 
@@ -386,7 +387,7 @@ def test_bad_parameters_exit_nonzero_with_a_clear_message(tmp_path, cache_dir, p
         bad = tmp_path / "bad_wing.yaml"
         bad.write_text("plate: {chord: 0.3, span: [0.5\n")
         params["wing_config"] = str(bad)
-    rc, out = run_to_exit("efw_ros.wing_node", params, timeout=60)
+    rc, out = run_to_exit("efw_ros.ros.wing_node", params, timeout=60)
     assert rc == 2, out
     fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]
     assert len(fatal) == 1 and text in fatal[0], out

@@ -169,8 +169,8 @@ def run(args) -> int:
         rec = start("recorder", [py, "-m", "efw_ros.cli", "record", "--out", str(bag), "--storage", args.storage])
         _wait_for(lambda: "recording into" in rec.output(), args.timeout, [rec], "the recorder")
         say("recorder up")
-        servo = start("servo_node", [py, "-m", "efw_ros.servo_node"] + ros)
-        wing = start("wing_node", [py, "-m", "efw_ros.wing_node"] + ros)
+        servo = start("servo_node", [py, "-m", "efw_ros.ros.servo_node"] + ros)
+        wing = start("wing_node", [py, "-m", "efw_ros.ros.wing_node"] + ros)
         _wait_for(lambda: "holding" in servo.output(), args.timeout, [rec, servo, wing], "servo_node")
         say("servo_node up")
         _wait_for(lambda: "publishing at" in wing.output(), args.timeout, [rec, servo, wing], "wing_node")
@@ -180,7 +180,7 @@ def run(args) -> int:
             _wait_for(lambda t=topic: f"first message on {t}\n" in rec.output(), args.timeout, [rec, servo, wing],
                       f"the recorder to receive {topic}")
         say("recorder receives servo and wing")
-        player = start("command_player", [py, "-m", "efw_ros.command_player"] + ros)
+        player = start("command_player", [py, "-m", "efw_ros.ros.command_player"] + ros)
         _wait_for(lambda: "t = 0.000 s" in player.output(), args.timeout, [rec, servo, wing, player],
                   "the first command")
         t0 = time.monotonic()

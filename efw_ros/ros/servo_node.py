@@ -5,7 +5,7 @@ std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine f
 phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
 from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
-transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``ros_messages``). Topics, parameters and QoS:
+transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``). Topics, parameters and QoS:
 docs/nodes.md.
 """
 from __future__ import annotations
@@ -18,11 +18,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from .core.errors import InputError
-from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_qos
-from .ros_messages import encode_segment, joint_state
-from .core.servo import FlapCommand, Servo
-from .core.timeline import Timeline
+from ..core.errors import InputError
+from ..interfaces import topics
+from .runner import run_node
+from .publication import HISTORY, sample_grid
+from .qos import output_qos, segment_qos
+from .parameters import declare
+from .messages import encode_segment, joint_state
+from ..core.servo import FlapCommand, Servo
+from ..core.timeline import Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
@@ -61,10 +65,10 @@ class ServoNode(Node):
         self._timeline = self._new_timeline(servo, t0, p["initial_angle"], FlapCommand.hold(p["initial_angle"]))
         self._last_ns = t0
 
-        self._segment_pub = self.create_publisher(Float64MultiArray, "servo/segment", segment_qos())
-        self._joint_pub = self.create_publisher(JointState, "joint_states", output_qos("reliable"))
-        self.create_subscription(Float64, "flap_angle_cmd", self._on_angle, COMMAND_DEPTH)
-        self.create_subscription(Float64MultiArray, "flap_sine_cmd", self._on_sine, COMMAND_DEPTH)
+        self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
+        self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
+        self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
+        self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -140,26 +144,26 @@ class ServoNode(Node):
     def _on_angle(self, msg):
         a = float(msg.data)
         if not math.isfinite(a):
-            return self._reject("flap_angle_cmd", f"angle {a} is not finite")
+            return self._reject(topics.ANGLE_CMD, f"angle {a} is not finite")
         if abs(a) > self._max_angle:
-            return self._reject("flap_angle_cmd", f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
+            return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
         self._start(FlapCommand.hold(a))
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
         if len(d) not in (2, 3):
-            return self._reject("flap_sine_cmd", f"expected [amplitude_rad, frequency_hz] or "
+            return self._reject(topics.SINE_CMD, f"expected [amplitude_rad, frequency_hz] or "
                                                  f"[amplitude_rad, frequency_hz, offset_rad], got {len(d)} values")
         if not all(math.isfinite(v) for v in d):
-            return self._reject("flap_sine_cmd", f"values {d} are not all finite")
+            return self._reject(topics.SINE_CMD, f"values {d} are not all finite")
         amplitude, frequency_hz = d[0], d[1]
         offset = d[2] if len(d) == 3 else 0.0
         if amplitude < 0:
-            return self._reject("flap_sine_cmd", f"amplitude {amplitude} rad is negative")
+            return self._reject(topics.SINE_CMD, f"amplitude {amplitude} rad is negative")
         if frequency_hz < 0 or frequency_hz > self._max_frequency_hz:
-            return self._reject("flap_sine_cmd", f"frequency {frequency_hz} Hz outside [0, {self._max_frequency_hz}] Hz")
+            return self._reject(topics.SINE_CMD, f"frequency {frequency_hz} Hz outside [0, {self._max_frequency_hz}] Hz")
         if abs(offset) + amplitude > self._max_angle:
-            return self._reject("flap_sine_cmd", f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
+            return self._reject(topics.SINE_CMD, f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
                                                  f"max_angle {self._max_angle} rad")
         self._start(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
 

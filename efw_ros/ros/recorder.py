@@ -11,14 +11,24 @@ closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTE
 """
 from __future__ import annotations
 
+import importlib
 import signal
 import threading
 import time
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Sequence
 
-from .core.errors import InputError
-from .topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from ..core.errors import InputError
+from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
 
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
@@ -33,8 +43,6 @@ class BagWriter:
     """A rosbag2 bag being written: one connection per topic, messages as raw CDR bytes."""
 
     def __init__(self, path, storage: str = "mcap"):
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
         if storage not in STORAGES:
             raise InputError("storage", f"expected one of {STORAGES}, got {storage!r}")
         p = Path(path)
@@ -87,8 +95,6 @@ class BagWriter:
 
 def _bag_qos(profile):
     """rclpy QoSProfile -> rosbags Qos (the bag's offered_qos_profiles entry)."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
     zero = QosTime(sec=0, nsec=0)
     return Qos(
         history=QosHistory.KEEP_ALL if profile.history == HistoryPolicy.KEEP_ALL else QosHistory.KEEP_LAST,
@@ -102,7 +108,6 @@ def _bag_qos(profile):
 
 
 def _profile(reliable: bool, transient_local: bool):
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -113,11 +118,6 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "
                        on_first_message=None):
     """The recorder node: raw subscriptions on ``topics`` writing into ``bag``;
     ``on_first_message(topic)`` is called when a topic's first message has been written."""
-    import importlib
-
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-
     class RecorderNode(Node):
         def __init__(self):
             super().__init__(node_name, context=context)
@@ -179,10 +179,6 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
     ``duration`` seconds have passed or SIGINT/SIGTERM arrives; close the bag and return the
     message count per topic. ``ready()`` is called once the subscriptions exist,
     ``on_first_message(topic)`` after each topic's first message."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
     topic_list: List[str] = list(topics) if topics else list(EFW_TOPICS)
     for t in topic_list:
         if not t or any(c.isspace() for c in t):
@@ -206,7 +202,7 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
             node = make_recorder_node(bag, topic_list, context=context, on_first_message=on_first_message)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
-            bag.set_custom_data("efw_ros.recorder", "efw record")
+            bag.set_custom_data("efw_ros.ros.recorder", "efw record")
             if ready is not None:
                 ready()
             t_end = None if duration is None else time.monotonic() + duration

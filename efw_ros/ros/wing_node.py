@@ -19,13 +19,18 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from .core.errors import InputError
-from .core.kinematics import deformed_wing
-from .core.model_sources import wing_modal_model
-from .node_params import HISTORY, declare, output_qos, run_node, sample_grid, segment_subscription_qos
-from .ros_messages import decode_segment, joint_state, point_cloud
-from .core.servo import FlapCommand
-from .core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from ..core.errors import InputError
+from ..interfaces import topics
+from ..core.kinematics import deformed_wing
+from ..core.model_sources import wing_modal_model
+from .runner import run_node
+from .publication import HISTORY, sample_grid
+from .qos import output_qos, segment_subscription_qos
+from .parameters import declare
+from ..interfaces.wire import decode_segment
+from .messages import joint_state, point_cloud
+from ..core.servo import FlapCommand
+from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 
 NODE_NAME = "wing_node"
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
@@ -53,7 +58,7 @@ class WingNode(Node):
                                 read_only=True)
         p["points_qos"] = declare(self, "points_qos", "reliable",
                                   "wing/points QoS: 'reliable' or 'sensor_data' (best effort) (restart)", read_only=True)
-        p["segment_topic"] = declare(self, "segment_topic", "servo/segment", "servo segment topic (restart)",
+        p["segment_topic"] = declare(self, "segment_topic", topics.SEGMENT, "servo segment topic (restart)",
                                      read_only=True)
         p["cache_dir"] = declare(self, "cache_dir", "", "modal-solve cache; empty: $EFW_CACHE_DIR or "
                                  "~/.cache/efw_ros (restart)", read_only=True)
@@ -70,8 +75,8 @@ class WingNode(Node):
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
 
-        self._points_pub = self.create_publisher(PointCloud2, "wing/points", points_qos)
-        self._modal_pub = self.create_publisher(JointState, "wing/modal_state",
+        self._points_pub = self.create_publisher(PointCloud2, topics.POINTS, points_qos)
+        self._modal_pub = self.create_publisher(JointState, topics.MODAL_STATE,
                                                 output_qos("reliable"))
         self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
                                  segment_subscription_qos(SEGMENT_QUEUE))

@@ -1,0 +1,128 @@
+"""command_player: plays a scenario YAML (the file ``efw response`` reads) onto the servo's command
+topics at the scenario's times on the node clock, then exits 0.
+
+A hold (amplitude 0) goes out as std_msgs/Float64 on ``flap_angle_cmd`` [rad]; a sine as
+std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd`` (the
+servo starts it at phase 0 on reception, so a scenario phase other than 0 is refused).
+
+Parameters:
+  scenario (string)             scenario YAML; default the installed config/scenario_paper.yaml
+  wait_for_subscribers (double) seconds to wait until every command topic the scenario uses has
+                                ``min_subscribers`` subscribers (0: do not wait); exit 1 on timeout
+  min_subscribers (int)         subscribers to wait for (1: the servo; 2: servo and a recorder)
+  start_time (double)           node-clock time [s] of scenario t = 0; 0: when the subscribers
+                                are there
+
+The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's parameters: start
+servo_node with them (``efw demo`` does).
+
+SIGINT or SIGTERM stops the player at once (rclpy shuts its context down): exit status 130, no
+traceback.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import List, Tuple
+
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_msgs.msg import Float64, Float64MultiArray
+
+from ..core.errors import InputError
+from ..core.resources import installed_config
+from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
+from ..interfaces.topics import ANGLE_CMD, SINE_CMD
+from .parameters import declare
+from .qos import output_qos
+from .runner import run_node
+
+INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
+
+
+def command_messages(scenario) -> List[Tuple[int, str, list]]:
+    """[(t_ns, topic, values)] of a scenario's commands: values [angle] for ``flap_angle_cmd``,
+    [amplitude, frequency_hz, offset] for ``flap_sine_cmd``. Pure (no ROS)."""
+    out = []
+    for i, (t_s, cmd) in enumerate(scenario.commands):
+        t_ns = seconds_to_ns(f"commands[{i}].t", t_s)
+        if cmd.is_constant:
+            out.append((t_ns, ANGLE_CMD, [float(cmd.constant_value)]))
+        else:
+            if cmd.phase != 0.0:
+                raise InputError(f"commands[{i}].phase",
+                                 f"{SINE_CMD} carries no phase; the servo starts a sine at phase 0 (got {cmd.phase})")
+            out.append((t_ns, SINE_CMD, [float(cmd.amplitude), float(cmd.frequency_hz), float(cmd.offset)]))
+    return sorted(out, key=lambda m: m[0])
+
+
+class CommandPlayer(Node):
+    """Plays the scenario's commands at their times (module docstring)."""
+
+    def __init__(self):
+        super().__init__("command_player")
+        path = declare(self, "scenario", "", "scenario YAML (empty: the installed scenario_paper.yaml)",
+                       read_only=True)
+        self.wait_s = declare(self, "wait_for_subscribers", 10.0,
+                              "seconds to wait for subscribers on the command topics (0: no wait)",
+                              low=0.0, high=3600.0, read_only=True)
+        self.min_subs = declare(self, "min_subscribers", 1, "subscribers to wait for on each command topic",
+                                low=0, high=100, read_only=True)
+        self.start_time = declare(self, "start_time", 0.0,
+                                  "node-clock time [s] of scenario t = 0 (0: when subscribed)",
+                                  low=0.0, high=1e10, read_only=True)
+        self.scenario_path = path or str(installed_config("scenario_paper.yaml"))
+        self.messages = command_messages(load_scenario(self.scenario_path))
+        qos = output_qos("reliable")
+        self.pubs = {ANGLE_CMD: self.create_publisher(Float64, ANGLE_CMD, qos),
+                     SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos)}
+        self._types = {ANGLE_CMD: Float64, SINE_CMD: Float64MultiArray}
+
+    def now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def wait_for_subscribers(self) -> bool:
+        used = sorted({topic for _, topic, _ in self.messages})
+        if self.wait_s <= 0 or self.min_subs <= 0:
+            return True
+        deadline = time.monotonic() + self.wait_s
+        while time.monotonic() < deadline and self.context.ok():
+            if all(self.pubs[t].get_subscription_count() >= self.min_subs for t in used):
+                return True
+            time.sleep(0.01)
+        if not self.context.ok():  # a signal, not a timeout
+            return False
+        counts = {t: self.pubs[t].get_subscription_count() for t in used}
+        self.get_logger().error(f"timed out after {self.wait_s} s waiting for {self.min_subs} "
+                                f"subscriber(s) on each of {used}: have {counts}")
+        return False
+
+    def play(self) -> int:
+        self.get_logger().info(f"playing {self.scenario_path}: {len(self.messages)} command(s)")
+        if not self.wait_for_subscribers():
+            return INTERRUPTED if not self.context.ok() else 1
+        t_zero = int(self.start_time * NS_PER_S) if self.start_time > 0 else self.now_ns()
+        for t_ns, topic, values in self.messages:
+            while True:
+                if not self.context.ok():  # a signal: rclpy shut the context down
+                    return INTERRUPTED
+                left = t_zero + t_ns - self.now_ns()
+                if left <= 0:
+                    break
+                time.sleep(min(left * 1e-9, 0.05) if left > 2_000_000 else left * 1e-9)
+            msg = self._types[topic]()
+            msg.data = values[0] if topic == ANGLE_CMD else values
+            self.pubs[topic].publish(msg)
+            self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {values}")
+        for pub in self.pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        self.get_logger().info("scenario done")
+        return 0
+
+
+def main(args=None) -> int:
+    return run_node(CommandPlayer, "command_player", args, body=lambda node: node.play(), interrupted=INTERRUPTED)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

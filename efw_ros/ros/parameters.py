@@ -1,0 +1,32 @@
+"""Declared node parameters: each with a descriptor (description, type, inclusive range, read-only
+for the restart-only ones), so ``ros2 param describe`` and rclpy's range check work."""
+from __future__ import annotations
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+def declare(node, name: str, default, description: str, *, low=None, high=None,
+            read_only: bool = False, array_of=None):
+    """Declare parameter ``name`` with a descriptor (description, type, inclusive range
+    [low, high] for numbers, read_only for restart-only parameters) and return its value.
+    ``array_of`` = float/int/str declares an array parameter of that element type."""
+    if array_of is not None:
+        ptype = {float: ParameterType.PARAMETER_DOUBLE_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY,
+                 str: ParameterType.PARAMETER_STRING_ARRAY}[array_of]
+    else:
+        ptype = _TYPES[type(default)]
+    d = ParameterDescriptor(name=name, type=ptype, description=description, read_only=read_only)
+    if low is not None or high is not None:
+        if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        d.additional_constraints = f"in [{low}, {high}]"
+    return node.declare_parameter(name, default, d).value

@@ -1,0 +1,38 @@
+"""The QoS profiles of the efw_ros topics: ``servo/segment`` (reliable, transient-local, a deep
+history) on both sides, and the periodic outputs (reliable, or best-effort sensor data)."""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from ..core.errors import InputError
+
+#: keep-last depth of the servo/segment writer: a reader lagging by fewer segments loses none
+#: (with depth 1 a reader that has not acknowledged a segment before the next one, 1 ms later
+#: at 1 kHz commands, lost it); a late joiner receives the last SEGMENT_HISTORY segments
+SEGMENT_HISTORY = 1000
+
+
+def segment_qos() -> QoSProfile:
+    """``servo/segment``: reliable, transient-local, keep last ``SEGMENT_HISTORY`` (late
+    subscribers get the recent segments, the one in force last)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SEGMENT_HISTORY, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def segment_subscription_qos(depth: int = 50) -> QoSProfile:
+    """Subscriber side of ``servo/segment``: compatible with ``segment_qos``, with a deeper
+    reader queue so a burst of segments waits instead of being overwritten."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def output_qos(kind: str = "reliable") -> QoSProfile:
+    """Periodic outputs: 'reliable' (reliable, volatile, keep last 100: a subscriber that lags
+    for up to 100 samples loses none) or 'sensor_data' (best effort, keep last 5: rclpy's
+    qos_profile_sensor_data)."""
+    if kind == "reliable":
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    if kind == "sensor_data":
+        return qos_profile_sensor_data
+    raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")

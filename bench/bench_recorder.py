@@ -29,7 +29,7 @@ from rclpy.duration import Duration  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
 
-from efw_ros.bag_analysis import read_bag  # noqa: E402
+from efw_ros.analysis.bag import read_bag  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 

@@ -4,6 +4,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,10 @@ import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from efw_ros import bag_analysis as ba
+from efw_ros.analysis.bag import read_bag
+from efw_ros.analysis.figures import MAX_GIF_FRAMES
+from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
+from efw_ros.analysis.report import analyze
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
 from efw_ros.core.model_sources import modal_model_for
 from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
@@ -30,7 +34,7 @@ SCENARIO = Scenario(Servo(0.5, 6.0), 0.0, ((0.0, FlapCommand.sine(math.radians(2
 def small_wing(tmp_path_factory):
     """A 6 x 4 element wing with 4 modes (35 nodes): quick to solve."""
     d = tmp_path_factory.mktemp("wing")
-    cfg = yaml.safe_load(open(ba.Path(__file__).resolve().parents[1] / "config" / "rrs_wing.yaml"))
+    cfg = yaml.safe_load(open(Path(__file__).resolve().parents[1] / "config" / "rrs_wing.yaml"))
     cfg["mesh"] = {"span_elements": 6, "chord_elements": 4}
     cfg["modes"] = {"count": 4, "damping": 0.07}
     path = d / "small_wing.yaml"
@@ -137,7 +141,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     if gif:
         from PIL import Image
         with Image.open(out / "demo_wing.gif") as im:
-            assert im.n_frames == ba.MAX_GIF_FRAMES
+            assert im.n_frames == MAX_GIF_FRAMES
     rep = (out / "report.md").read_text()
     # the key numbers, computed here straight from the core timeline at the same instants
     k, j = np.unravel_index(np.argmax(np.abs(w)), w.shape)
@@ -149,7 +153,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     m = re.search(r"TE tip ([-+]\d+\.\d+) mm, largest", rep)
     assert float(m.group(1)) == pytest.approx(1e3 * w[-1, 34], abs=1.5e-3)
     # re-evaluation: γ exact, points to float32 rounding
-    a = ba.analyze(bag, tmp_path / "out2", model, gif=False)
+    a = analyze(bag, tmp_path / "out2", model, gif=False)
     assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
     assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
     assert a.reevaluation.resynchronised == 0
@@ -163,7 +167,7 @@ def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):
     _, model, _ = small_wing
     bag = tmp_path / "bag"
     write_bag(bag, model, perturb=50)
-    r = ba.reevaluate(ba.read_bag(bag), model)
+    r = reevaluate(read_bag(bag), model)
     assert r.points_xyz == pytest.approx(1e-3, rel=1e-3)
     assert r.gamma < 1e-12
     assert r.n_unexplained == 1 and r.n_extrapolated == 0
@@ -178,10 +182,10 @@ def test_a_cloud_ahead_of_its_segment_is_recognised(tmp_path, small_wing, after_
     _, model, _ = small_wing
     bag = tmp_path / "bag"
     write_bag(bag, model, stale=after_s)
-    r = ba.reevaluate(ba.read_bag(bag), model)
+    r = reevaluate(read_bag(bag), model)
     assert r.points_w > 1e-7                         # the stale cloud differs from the final history
     if after_s < 1e-3:
-        assert r.points_xyz < ba.POINT_TOL           # ... in w only
+        assert r.points_xyz < POINT_TOL           # ... in w only
     assert r.n_extrapolated == 1 and r.n_extrapolated_eta == 1 and r.n_unexplained == 0
     assert r.points_xyz_settled < 1e-7 and r.points_w_settled < 1e-8 and r.eta_rel_settled < 1e-10
 

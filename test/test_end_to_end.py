@@ -14,7 +14,9 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness  # noqa: E402
 
-from efw_ros import bag_analysis as ba  # noqa: E402
+from efw_ros.analysis.bag import read_bag  # noqa: E402
+from efw_ros.analysis.key_numbers import scenario_start_ns  # noqa: E402
+from efw_ros.analysis.reevaluation import extrapolated_state, reevaluate, replay_timeline, unique_segments  # noqa: E402
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
 from efw_ros.core.model_sources import modal_model_for  # noqa: E402
 from efw_ros.core.scenario import load_scenario  # noqa: E402
@@ -69,7 +71,7 @@ def run(tmp_path_factory, config_dir):
         for p in procs:
             p.close()
     return dict(dir=d, bag=bag, model=model, cache=cache, scenario=load_scenario(scenario_path),
-                recording=ba.read_bag(bag), rec_log=rec_log)
+                recording=read_bag(bag), rec_log=rec_log)
 
 
 def core_timeline(run):
@@ -97,7 +99,7 @@ def test_message_counts_match_the_publish_rates(run):
         assert f"{topic}" in run["rec_log"] and f"{t_ns.size} messages" in run["rec_log"]
     assert rec.n_nodes == 416 and rec.points_frame == "wing_hinge"
     # the run covers the scenario: clouds from before the first command to past t_end
-    start = ba.scenario_start_ns(ba.unique_segments(rec))
+    start = scenario_start_ns(unique_segments(rec))
     assert rec.points_t_ns[0] < start and (rec.points_t_ns[-1] - start) * 1e-9 > 2.0
 
 
@@ -114,9 +116,9 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     # previous segment: every cloud equals the final history's closed form or that extrapolation
     dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
     dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
-    ye = ba.extrapolated_rows(ba.replay_timeline(ba.unique_segments(rec), model).timeline, rec.points_t_ns)
-    we = elastic_displacement(model.shapes, np.nan_to_num(ye[3:3 + model.n_modes]))
-    xe = deformed_positions(model.nodes, we, np.nan_to_num(ye[0]), frame="rep103")
+    se = extrapolated_state(replay_timeline(unique_segments(rec), model).timeline, rec.points_t_ns)
+    we = elastic_displacement(model.shapes, np.nan_to_num(se.eta))
+    xe = deformed_positions(model.nodes, we, np.nan_to_num(se.gamma), frame="rep103")
     dxe = np.abs(xe - rec.points[:, :, :3]).max(axis=(1, 2))
     dwe = np.abs(we - rec.points[:, :, 3]).max(axis=1)
     # float32 fields: a few ulp. Both x, y, z and w are checked: within a ms of a command the stale
@@ -125,7 +127,7 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     assert np.all(exact | ((dxe < 2e-7) & (dwe < 5e-8)))
     assert np.sum(~exact) <= 0.05 * exact.size                           # a few ticks per command at most
     assert np.max(np.abs(w)) > 5e-3                                      # the wing did bend
-    r = ba.reevaluate(rec, model)
+    r = reevaluate(rec, model)
     assert r.n_unexplained == 0 and r.n_extrapolated == np.sum(~exact) and r.points_xyz_settled < 2e-7
     assert r.points_w_settled < 5e-8
     assert r.eta_rel_settled < 1e-9
@@ -194,6 +196,6 @@ def test_efw_demo_runs_the_nodes_and_cleans_up(tmp_path):
     for name in ("demo_flap_angle.png", "demo_node_histories.png", "demo_first_cycle.png", "report.md"):
         assert (out / name).is_file()
     assert f"results in {out}/" in r.stdout and "recorder receives servo and wing" in r.stdout
-    rec = ba.read_bag(out / "bag")
+    rec = read_bag(out / "bag")
     assert rec.counts["/flap_sine_cmd"] == 1 and rec.counts["/flap_angle_cmd"] == 1
     assert "messages equal to neither: 0" in (out / "report.md").read_text()

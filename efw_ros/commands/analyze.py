@@ -19,7 +19,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..bag_analysis import analyze, read_bag
+    from ..analysis.bag import read_bag
+    from ..analysis.report import analyze
     from ..core.model_sources import wing_modal_model
 
     rec = read_bag(args.bag)

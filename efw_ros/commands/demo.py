@@ -117,7 +117,7 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 
 def run(args) -> int:
-    from ..bag_analysis import analyze
+    from ..analysis.report import analyze
     from ..core.resources import writable_dir
     from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
     from ..core.scenario import load_scenario

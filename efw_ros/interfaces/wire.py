@@ -4,6 +4,8 @@
 - Servo segment on ``servo/segment``: std_msgs/Float64MultiArray with ``layout.dim[0].label`` =
   ``SEGMENT_LABEL``, ``size`` 10 and ``data`` in ``SEGMENT_FIELDS`` order (``segment_values``,
   ``decode_segment``). The start time is split into (sec, nanosec) so it stays exact in float64.
+- Joint states on ``joint_states``: sensor_msgs/JointState, the flap joint named ``FLAP_JOINT``
+  unless servo_node's ``joint_name`` says otherwise (position γ, velocity γ̇).
 - Wing points: sensor_msgs/PointCloud2 with float32 fields ``POINT_FIELD_NAMES`` (x, y, z, w) at
   offsets 0, 4, 8, 12, point_step 16, height 1, width = number of nodes in the model's node
   order, little-endian, dense (``cloud_array``).
@@ -28,6 +30,9 @@ from .topics import POINTS, SEGMENT
 SEGMENT_FIELDS = ("t0_sec", "t0_nanosec", "offset", "amplitude", "frequency_hz", "phase",
                   "zeta_c", "omega_c", "gamma0", "gamma_dot0")
 SEGMENT_LABEL = ",".join(SEGMENT_FIELDS)
+
+#: JointState name of the flap joint (servo_node's default ``joint_name``)
+FLAP_JOINT = "flap"
 
 POINT_FIELD_NAMES = ("x", "y", "z", "w")
 POINT_OFFSETS = (0, 4, 8, 12)

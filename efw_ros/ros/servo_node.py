@@ -20,6 +20,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from ..core.errors import InputError
 from ..interfaces import topics
+from ..interfaces.wire import FLAP_JOINT
 from .runner import run_node
 from .publication import HISTORY, sample_grid
 from .qos import output_qos, segment_qos
@@ -48,7 +49,7 @@ class ServoNode(Node):
                                         "largest accepted sine frequency [Hz] (live)", low=0.0, high=1000.0)
         p["initial_angle"] = declare(self, "initial_angle", 0.0, "flap angle held at start, at rest [rad] (restart)",
                                      low=-math.pi, high=math.pi, read_only=True)
-        p["joint_name"] = declare(self, "joint_name", "flap", "JointState name of the flap joint (restart)",
+        p["joint_name"] = declare(self, "joint_name", FLAP_JOINT, "JointState name of the flap joint (restart)",
                                   read_only=True)
         p["publish_rate_hz"] = declare(self, "publish_rate_hz", 200.0, "joint_states rate [Hz] (restart)",
                                        low=0.1, high=10000.0, read_only=True)

@@ -1,0 +1,110 @@
+"""The whole analysis of a recorded run (``efw analyze``, ``efw demo``): read the bag, re-evaluate
+it, the key numbers, the figures and the GIF, and ``report.md`` with the numbers.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from ..core.resources import writable_dir
+from ..core.timeline import NS
+from ..interfaces.topics import JOINT_STATES, MODAL_STATE, POINTS
+from .bag import Recording, read_bag
+from .figures import animate, plot_first_cycle, plot_flap_angle, plot_node_histories
+from .key_numbers import KeyNumbers, key_numbers, sample_nodes, scenario_start_ns
+from .reevaluation import POINT_TOL, W_TOL, Reevaluation, check_model, reevaluate, replay_timeline, unique_segments
+
+
+@dataclass
+class Analysis:
+    """What ``analyze`` found and wrote."""
+
+    recording: Recording
+    key: Optional[KeyNumbers]
+    reevaluation: Reevaluation
+    nodes: Dict[str, int]
+    files: List[Path]
+    segments: list
+
+
+def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> Analysis:
+    """Read ``bag`` (a path or a Recording), re-evaluate it against ``model`` and write the figures
+    and report.md into ``out_dir`` (created). Bad input raises InputError."""
+    rec = bag if isinstance(bag, Recording) else read_bag(bag)
+    out = writable_dir(out_dir)
+    check_model(rec, model)
+    segments = unique_segments(rec)
+    reev = reevaluate(rec, model, replay_timeline(segments, model))
+    nodes = sample_nodes(model)
+    t_ref = scenario_start_ns(segments)
+    files = [plot_flap_angle(rec, segments, t_ref, out / "demo_flap_angle.png")]
+    key = None
+    if rec.points_t_ns.size:
+        key = key_numbers(rec.points_t_ns, rec.points[:, :, 3].astype(np.float64), nodes, t_ref)
+        files.append(plot_node_histories(rec, nodes, model, t_ref, out / "demo_node_histories.png"))
+        files.append(plot_first_cycle(rec, segments, model, t_ref, out / "demo_first_cycle.png"))
+        if gif:
+            files.append(animate(rec, model, t_ref, out / "demo_wing.gif"))
+    result = Analysis(rec, key, reev, nodes, files, segments)
+    report = out / "report.md"
+    report.write_text(render_report(result, model, model_label))
+    files.append(report)
+    return result
+
+
+def _mm(v: float) -> str:
+    return f"{1e3 * v:+.3f} mm"
+
+
+def render_report(a: Analysis, model, model_label: str = "") -> str:
+    """report.md: message counts and rates, the servo segments, key numbers, re-evaluation."""
+    rec, k, r = a.recording, a.key, a.reevaluation
+    t_ref = scenario_start_ns(a.segments)
+    lines = [f"# efw_ros run: {rec.path.name}", "",
+             f"Bag `{rec.path}` ({rec.storage}), {(rec.bag_end_ns - rec.bag_start_ns) * NS:.2f} s recorded. "
+             f"Modal model: {model_label or model.source}, {model.n_modes} modes, {model.n_nodes} nodes "
+             f"(f1 = {model.frequencies_hz[0]:.3f} Hz). Times are from the first command (t = 0).", "",
+             "## Messages", "", "| topic | messages | rate from the stamps [Hz] |", "|---|---:|---:|"]
+    stamps = {rec.topic_names.get(JOINT_STATES): rec.joint_t_ns, rec.topic_names.get(POINTS): rec.points_t_ns,
+              rec.topic_names.get(MODAL_STATE): rec.modal_t_ns}
+    for topic, n in rec.counts.items():
+        t = stamps.get(topic)
+        rate = f"{(t.size - 1) / ((t[-1] - t[0]) * NS):.1f}" if t is not None and t.size > 2 else ""
+        lines.append(f"| `{topic}` | {n} | {rate} |")
+    lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
+    for seg in a.segments:
+        c = seg.command
+        what = (f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
+                f"sine {math.degrees(c.amplitude):.3f}° at {c.frequency_hz:g} Hz, offset "
+                f"{math.degrees(c.offset):.3f}°, phase {c.phase:.4f} rad")
+        lines.append(f"| {(seg.t0_ns - t_ref) * NS:.4f} | {what} (ζ_c {seg.servo.zeta_c:g}, ω_c {seg.servo.omega_c:g} rad/s)"
+                     f" | {math.degrees(seg.gamma0):.4f} | {math.degrees(seg.gamma_dot0):.4f} |")
+    if k is not None:
+        inv = {v: n for n, v in a.nodes.items()}
+        pk = inv.get(k.peak_node, f"node {k.peak_node}")
+        lines += ["", "## Key numbers (recorded wing/points)", "",
+                  f"- peak elastic displacement: {_mm(k.peak_w)} at {pk} (node {k.peak_node}), t = {k.peak_t:.3f} s",
+                  f"- peak TE tip deflection: {_mm(k.tip_peak_w)} at t = {k.tip_peak_t:.3f} s",
+                  f"- residual deflection at the end (t = {k.end_t:.3f} s): TE tip {_mm(k.residual_tip_w)}, "
+                  f"largest |w| {1e3 * k.residual_max_w:.4f} mm", "",
+                  "| node | index | peak w | at t [s] |", "|---|---:|---:|---:|"]
+        for name, (w, t) in k.sample_peaks.items():
+            lines.append(f"| {name} | {a.nodes[name]} | {_mm(w)} | {t:.3f} |")
+    lines += ["", "## Re-evaluation: recorded vs closed form at the recorded stamps", "",
+              "Largest |recorded − closed form| (timeline replayed from the recorded `servo/segment`"
+              f" messages; {r.resynchronised} re-synchronised):", "",
+              f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
+              f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
+              f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",
+              f"- {r.n_extrapolated} cloud(s) and {r.n_extrapolated_eta} modal state(s) were evaluated by the wing "
+              f"node before a new segment had reached it: they equal the previous segment's closed form "
+              f"continued (to {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
+              f"w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|",
+              f"- messages equal to neither: {r.n_unexplained}", "",
+              "## Files", ""]
+    lines += [f"- `{f.name}`" for f in a.files]
+    return "\n".join(lines) + "\n"

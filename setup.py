@@ -27,7 +27,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "efw = efw_ros.cli:main",
+            "efw = efw_ros.cli.main:main",
             "servo_node = efw_ros.ros.servo_node:main",
             "wing_node = efw_ros.ros.wing_node:main",
             "command_player = efw_ros.ros.command_player:main",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.cli import main
+from efw_ros.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 MODES = str(ROOT / "config" / "paper_modes.yaml")

@@ -1,16 +1,21 @@
-"""The ``efw`` command line: one entry point, one module per sub-command in ``efw_ros.commands``.
+"""The ``efw`` command line: one entry point, one module per sub-command in ``efw_ros.cli``.
 
 Each sub-command module provides ``HELP`` (one line), ``add_arguments(parser)`` and
-``run(args) -> int``. Bad input (``InputError``/``ValueError``, a missing file) prints one line
-``efw <cmd>: error: ...`` to stderr and exits with status 2.
+``run(args) -> int``; only the module of the sub-command that runs is imported. Bad input
+(``InputError``: a missing or malformed file, NaN, an out-of-range value) prints one line
+``efw <cmd>: error: ...`` to stderr and exits with status 2. Any other exception is a bug: its
+traceback is printed and the status is 1. Ctrl-C exits with 130.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+import traceback
 
-# name -> module under efw_ros.commands (imported only when that sub-command runs)
+from ..core.errors import InputError
+
+#: sub-command name -> module under efw_ros.cli
 COMMANDS = {
     "modes": "modes",
     "response": "response",
@@ -22,24 +27,20 @@ COMMANDS = {
 
 
 def _load(name: str):
-    return importlib.import_module(f"efw_ros.commands.{COMMANDS[name]}")
+    return importlib.import_module(f"{__package__}.{COMMANDS[name]}")
 
 
 def build_parser(argv) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="efw", description="Elastic flapping wing: modes, closed-form response, recording and analysis.")
+    parser = argparse.ArgumentParser(prog="efw", description="Elastic flapping wing: modes, closed-form response, "
+                                                             "recording and analysis.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     wanted = next((a for a in argv if not a.startswith("-")), None)
     for name in COMMANDS:
         if wanted not in (None, name):
             sub.add_parser(name)
             continue
-        try:
-            mod = _load(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"efw_ros.commands.{COMMANDS[name]}":
-                raise
-            continue  # sub-command not part of this build
-        p = sub.add_parser(name, help=getattr(mod, "HELP", None), description=getattr(mod, "HELP", None))
+        mod = _load(name)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_module=mod)
     return parser
@@ -55,13 +56,14 @@ def main(argv=None) -> int:
         return 2
     try:
         return int(mod.run(args) or 0)
-    except (ValueError, FileNotFoundError, OSError) as exc:
+    except InputError as exc:
         msg = " ".join(str(exc).split())
         print(f"efw {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    except Exception:
+        traceback.print_exc()
+        print(f"efw {args.command}: internal error (a bug, not bad input): please report the traceback above",
+              file=sys.stderr)
+        return 1

@@ -5,6 +5,12 @@ import json
 import math
 
 import numpy as np
+from ..core.errors import InputError
+from ..core.wing_config import load_wing_config
+from ..core.resources import installed_config
+from ..core.model_sources import load_modal_model
+from ..core.fem import assemble, solve_modes
+from ..plotting import plot_mode_shapes
 
 HELP = ("natural frequencies, generalised inertial moments (Eq. 16) and mode shapes of the wing (FEM), "
         "or of a modal model file")
@@ -26,28 +32,27 @@ def _finite(v):
 
 
 def run(args) -> int:
-    from ..core.errors import InputError
-    from ..core.wing_config import load_wing_config
-    from ..core.resources import installed_config
-
     fe = None
     if args.model:
-        from ..core.model_sources import load_modal_model
         model = load_modal_model(args.model)
         if args.modes is not None:
             if not 1 <= args.modes <= model.n_modes:
                 raise InputError("--modes", f"must be in 1..{model.n_modes} for {args.model}, got {args.modes}")
             model = model.truncated(args.modes)
     else:
-        from ..core.fem import assemble, solve_modes
         cfg = load_wing_config(args.config if args.config else installed_config("rrs_wing.yaml"))
         fe = assemble(cfg)
         model = solve_modes(cfg, n_modes=args.modes, fe=fe)
     if args.out:
-        model.save(args.out)
+        try:
+            model.save(args.out)
+        except OSError as exc:
+            raise InputError("--out", f"cannot write {args.out}: {exc.strerror or exc}") from None
     if args.plot:
-        from ..plotting import plot_mode_shapes
-        plot_mode_shapes(model, args.plot)
+        try:
+            plot_mode_shapes(model, args.plot)
+        except OSError as exc:
+            raise InputError("--plot", f"cannot write {args.plot}: {exc.strerror or exc}") from None
     share = float(np.sum(model.gim ** 2) / model.inertia_hinge) if math.isfinite(model.inertia_hinge) else None
     if args.json:
         out = {

@@ -1,5 +1,8 @@
 """``efw analyze``: figures, animation and report of a recorded efw_ros run (a rosbag2 bag)."""
 from __future__ import annotations
+from ..analysis.bag import read_bag
+from ..analysis.report import analyze
+from ..core.model_sources import wing_modal_model
 
 HELP = "analyse a recorded run (rosbag2 bag, mcap or sqlite3): figures, GIF, report.md, re-evaluation"
 
@@ -19,10 +22,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..analysis.bag import read_bag
-    from ..analysis.report import analyze
-    from ..core.model_sources import wing_modal_model
-
     rec = read_bag(args.bag)
     n_modes = args.n_modes
     if n_modes is None:

@@ -2,6 +2,12 @@
 from __future__ import annotations
 
 import sys
+import numpy as np
+from ..core.errors import InputError, require_finite
+from ..core.model_sources import load_modal_model, modal_model_for
+from ..core.scenario import load_scenario, seconds_to_ns
+from ..core.wing_config import load_wing_config
+from ..core.resources import installed_config
 
 HELP = "exact closed-form response (γ, γ̇, γ̈, η_r) over a scenario, written as CSV"
 
@@ -19,14 +25,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
-
-    from ..core.errors import InputError, require_finite
-    from ..core.model_sources import load_modal_model, modal_model_for
-    from ..core.scenario import load_scenario, seconds_to_ns
-    from ..core.wing_config import load_wing_config
-    from ..core.resources import installed_config
-
     if args.modes is not None:
         model = load_modal_model(args.modes)
     else:
@@ -47,7 +45,10 @@ def run(args) -> int:
     n = model.n_modes
     header = ["t", "gamma", "gamma_dot", "gamma_ddot"] + [f"eta_{r + 1}" for r in range(n)]
     fmt = ["%.15g"] + ["%.17g"] * (3 + n)
-    out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
+    try:
+        out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
+    except OSError as exc:
+        raise InputError("--csv", f"cannot write {args.csv}: {exc.strerror or exc}") from None
     try:
         out.write(",".join(header) + "\n")
         for i0 in range(0, n_t, 100_000):               # blocks: bounded memory for long runs

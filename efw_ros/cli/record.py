@@ -3,13 +3,14 @@ from __future__ import annotations
 
 import signal
 import sys
+from ..ros.recorder import STORAGES
+from ..interfaces.topics import EFW_TOPICS
+from ..ros.recorder import record
 
 HELP = "record efw_ros topics into a rosbag2 bag (mcap or sqlite3) until --duration or Ctrl-C"
 
 
 def add_arguments(p) -> None:
-    from ..ros.recorder import STORAGES
-    from ..interfaces.topics import EFW_TOPICS
     p.add_argument("topics", nargs="*", metavar="TOPIC",
                    help=f"topics to record (default: {' '.join(EFW_TOPICS)})")
     p.add_argument("--out", "-o", required=True, help="bag directory to create (must not exist)")
@@ -18,8 +19,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..ros.recorder import record
-
     def ready():
         print(f"efw record: recording into {args.out} (Ctrl-C to stop)", flush=True)
 

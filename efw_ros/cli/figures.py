@@ -1,5 +1,14 @@
 """``efw figures``: the paper's figures that need no recording (Fig. 2-3, 7, 8, 11, glide restart)."""
 from __future__ import annotations
+from ..core.resources import writable_dir
+from ..paper.convergence import mode_convergence, plot_mode_convergence
+from ..core.model_sources import modal_model_for
+from ..plotting import plot_mode_shapes
+from ..paper.sensitivity import plot_sensitivity
+from ..paper.paper_solution import plot_glide_restart
+from ..paper.verification import plot_point_force_check, point_force_check
+from ..core.wing_config import load_wing_config
+from ..core.resources import installed_config
 
 HELP = "figures needing no bag: sensitivity maps (Fig. 2-3), mode shapes (Fig. 7), FE check (Fig. 8), mode convergence (Fig. 11)"
 
@@ -12,15 +21,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..core.resources import writable_dir
-    from ..paper.convergence import mode_convergence, plot_mode_convergence
-    from ..core.model_sources import modal_model_for
-    from ..plotting import plot_mode_shapes
-    from ..paper.sensitivity import plot_sensitivity
-    from ..paper.verification import plot_point_force_check, point_force_check
-    from ..core.wing_config import load_wing_config
-    from ..core.resources import installed_config
-
     out = writable_dir(args.out)
     cfg = load_wing_config(args.config if args.config else installed_config("rrs_wing.yaml"))
     written = list(plot_sensitivity(out))
@@ -30,12 +30,7 @@ def run(args) -> int:
     written.append(plot_point_force_check(check, out / "fig8_point_force_check.png"))
     conv = mode_convergence(model)
     written.append(plot_mode_convergence(conv, out / "fig11_mode_convergence.png"))
-    try:
-        from ..paper.paper_solution import plot_glide_restart
-    except ImportError:
-        plot_glide_restart = None
-    if plot_glide_restart is not None:
-        written.append(plot_glide_restart(model, out / "glide_restart.png"))
+    written.append(plot_glide_restart(model, out / "glide_restart.png"))
     for f in written:
         print(f"wrote {f}")
     print(f"Fig. 8: {check.n_modes}-mode closed form vs full-order transient ({check.n_dof} DOF) at node "

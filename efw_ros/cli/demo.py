@@ -20,6 +20,13 @@ from pathlib import Path
 from typing import Dict, List, Optional
 
 from ..core.errors import InputError
+import yaml
+from ..analysis.report import analyze
+from ..core.resources import writable_dir
+from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
+from ..core.scenario import load_scenario
+from ..core.wing_config import load_wing_config
+from ..core.resources import installed_config
 
 HELP = "the paper's scenario through servo_node, wing_node, recorder and command_player, analysed into out/demo/"
 
@@ -102,7 +109,6 @@ def _wait_for(pred, timeout: float, procs: List[_Proc], what: str) -> None:
 
 def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, cache_dir: str,
                  damping: List[float]) -> Path:
-    import yaml
     data = {
         "servo_node": {"ros__parameters": {"zeta_c": float(scenario.servo.zeta_c),
                                            "omega_c": float(scenario.servo.omega_c),
@@ -117,13 +123,6 @@ def _params_file(path: Path, scenario, wing_config: Path, scenario_path: Path, c
 
 
 def run(args) -> int:
-    from ..analysis.report import analyze
-    from ..core.resources import writable_dir
-    from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
-    from ..core.scenario import load_scenario
-    from ..core.wing_config import load_wing_config
-    from ..core.resources import installed_config
-
     t_start = time.monotonic()
 
     def say(msg: str) -> None:

@@ -1,8 +1,13 @@
 """efw_ros: closed-form structural dynamics of an elastic flapping wing driven by a servo.
 
-The physics core (no ROS import): ``wing_config``, ``fem``, ``modal_model``, ``calculix``,
-``servo``, ``response``, ``timeline``, ``kinematics``, ``scenario``, ``paper_solution``,
-``sensitivity``. The ROS 2 nodes (``servo_node``, ``wing_node``, ``command_player``) only
-translate messages and parameters.
+The layers, each a sub-package whose ``__init__`` says what it may import (the import-linter
+contracts in setup.cfg check it; docs/architecture.md draws it):
+
+- ``cli``: the ``efw`` command and its sub-commands (top: may import everything below);
+- ``analysis`` | ``paper`` | ``ros``: the offline analysis of a recorded bag, the paper's
+  studies, and the ROS 2 nodes; independent of each other;
+- ``interfaces`` | ``plotting``: what the nodes exchange as plain values (topic names, message
+  contents), and the shared figure helpers;
+- ``core``: the physics, with no ROS, rosbags or matplotlib import.
 """
 __version__ = "0.1.0"

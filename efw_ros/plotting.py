@@ -1,4 +1,10 @@
-"""Figures (matplotlib, Agg backend). Mode shapes like the paper's Fig. 7."""
+"""The figure helpers every figure-drawing layer shares (matplotlib on the Agg backend): ``pyplot()``,
+``save_figure``, and the figure of a core object they all may draw, the mode shapes of a
+ModalModel (cf. the paper's Fig. 7). The figures themselves live in the layer that draws them
+(the paper's studies in efw_ros.paper, a recorded run's in efw_ros.analysis). This module sits
+between those layers and the core: it may import efw_ros.core and matplotlib, nothing else of
+efw_ros; matplotlib is imported when the first figure is drawn.
+"""
 from __future__ import annotations
 
 import math

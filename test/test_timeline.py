@@ -463,3 +463,28 @@ def test_input_angle_of_the_last_command():
     tl.command(1_000_000_000, FlapCommand.sine(0.3, 2.0, offset=0.2, phase=0.5))
     assert tl.input_angle(1_100_000_000) == pytest.approx(0.2 + 0.3 * math.sin(2 * math.pi * 0.2 + 0.5), abs=1e-15)
     assert tl.input_angle(0) == pytest.approx(0.2 + 0.3 * math.sin(0.5), abs=1e-15)
+
+
+def test_clock_jumped_back_keeps_the_history_or_restarts_at_rest():
+    """What both nodes do when their clock goes back (Timeline.clock_jumped_back): inside the kept
+    history the state at the new time is the history's (the later segments dropped); before it
+    the timeline restarts at rest holding the last command's input angle at the last time,
+    0.3 sin(2π·1·0.25) = 0.3 rad here, with the modes at rest."""
+    from efw_ros.core.timeline import RESTARTED, TRUNCATED
+    sine = FlapCommand.sine(0.3, 1.0)
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, t0_ns=1_000_000_000, initial_command=HOLD)
+    tl.command(2_000_000_000, sine)
+    tl.command(3_000_000_000, HOLD)
+    at = np.array([2_400_000_000, 2_900_000_000])
+    before = tl.state(at)
+    assert tl.clock_jumped_back(2_500_000_000, 3_600_000_000) == TRUNCATED
+    assert [s.t0_ns for s in tl.segments] == [1_000_000_000, 2_000_000_000]
+    after = tl.state(at)
+    assert np.array_equal(after.gamma, before.gamma) and np.array_equal(after.eta, before.eta)
+    assert tl.clock_jumped_back(500_000_000, 2_250_000_000) == RESTARTED
+    assert tl.start_ns == 500_000_000 and len(tl.segments) == 1
+    st = tl.state(500_000_000)
+    assert st.gamma == pytest.approx(0.3, abs=1e-15) and st.gamma_dot == 0.0
+    assert np.all(st.eta == 0.0) and np.all(st.eta_dot == 0.0)
+    assert tl.last.command.is_constant and tl.last.servo == SERVO
+    assert tl.state(1_500_000_000).gamma == pytest.approx(0.3, abs=1e-12)   # holds there at rest

@@ -227,6 +227,25 @@ class Timeline:
             y[:, sel] = seg.response.evaluate((t[sel] - np.int64(seg.t0_ns)) * NS)
         return y, t
 
+    # -- a clock that jumped back (servo_node and wing_node share this policy) ----------------
+    def clock_jumped_back(self, t_ns: int, last_ns: int) -> str:
+        """The clock went back from ``last_ns`` to ``t_ns`` (sim time, a bag replay restarting).
+        From the kept history's start on, the state at ``t_ns`` is the history's: the segments
+        after it are dropped (``truncate``) and TRUNCATED is returned. Before it, the timeline
+        starts afresh at ``t_ns``, at rest, holding the input angle its last command had at
+        ``last_ns`` (``input_angle``), modes at rest: RESTARTED. The caller logs the event."""
+        t_ns = _int_ns("t_ns", t_ns)
+        if t_ns >= self.start_ns:
+            self.truncate(t_ns)
+            return TRUNCATED
+        last = self._segments[-1]
+        angle = self.input_angle(last_ns)
+        self._segments.clear()
+        self._starts.clear()
+        self._dropped = False
+        self._push(t_ns, FlapCommand.hold(angle), last.servo, angle, 0.0, np.zeros(self.n_modes), np.zeros(self.n_modes))
+        return RESTARTED
+
 
 # -- following a servo's published segments ----------------------------------------------------------
 #: a published segment's (γ0, γ̇0) and the follower's own state at its t0 agree to these

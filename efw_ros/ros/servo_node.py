@@ -27,7 +27,7 @@ from .qos import output_qos, segment_qos
 from .parameters import declare
 from .messages import encode_segment, joint_state
 from ..core.servo import FlapCommand, Servo
-from ..core.timeline import Timeline
+from ..core.timeline import TRUNCATED, Timeline
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
@@ -63,7 +63,9 @@ class ServoNode(Node):
 
         servo = Servo(zeta_c=p["zeta_c"], omega_c=p["omega_c"])
         t0 = self._now_ns()
-        self._timeline = self._new_timeline(servo, t0, p["initial_angle"], FlapCommand.hold(p["initial_angle"]))
+        # servo only (no modes), from rest at the initial angle
+        self._timeline = Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0, gamma0=p["initial_angle"],
+                                  initial_command=FlapCommand.hold(p["initial_angle"]), max_segments=HISTORY)
         self._last_ns = t0
 
         self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
@@ -79,12 +81,6 @@ class ServoNode(Node):
             f"joint_states at {p['publish_rate_hz']} Hz")
 
     # -- core glue -----------------------------------------------------------------------------
-    @staticmethod
-    def _new_timeline(servo, t0_ns, gamma0, command):
-        """A servo-only timeline from rest at ``gamma0`` under ``command``."""
-        return Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0_ns, gamma0=gamma0, initial_command=command,
-                        max_segments=HISTORY)
-
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
@@ -97,25 +93,21 @@ class ServoNode(Node):
         return t
 
     def _jump_back(self, t: int) -> None:
-        """The clock went back to ``t`` (sim time, a bag replay restarting): the state at ``t`` is
-        the kept history's (the segment in force there continues); before the kept history the
-        servo restarts at rest holding the input angle its last command had at the last time.
-        Either way the segment now in force is published, so wing_node follows."""
+        """The clock went back to ``t``: ``Timeline.clock_jumped_back`` decides (the history's
+        state there, or a restart at rest before the kept history); the segment now in force is
+        published, so wing_node follows."""
         tl = self._timeline
-        if t >= tl.start_ns:
-            tl.truncate(t)
+        start = tl.start_ns
+        if tl.clock_jumped_back(t, self._last_ns) == TRUNCATED:
             st = tl.state(t)
             self.get_logger().warning(
                 f"clock jumped back from {self._last_ns} ns to {t} ns: continuing from the history's state there "
                 f"(γ={float(st.gamma):.6g} rad, segment from {tl.last.t0_ns} ns)")
         else:
-            last = tl.last
-            angle = tl.input_angle(self._last_ns)
             self.get_logger().warning(
-                f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {tl.start_ns} ns): "
-                f"the servo restarts at rest holding γ={angle:.6g} rad")
-            self._timeline = self._new_timeline(last.servo, t, angle, FlapCommand.hold(angle))
-        self._publish_segment(self._timeline.last)
+                f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {start} ns): "
+                f"the servo restarts at rest holding γ={tl.last.gamma0:.6g} rad")
+        self._publish_segment(tl.last)
         self._grid.restart(t)
 
     def _start(self, command, servo=None):

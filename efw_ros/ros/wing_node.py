@@ -29,7 +29,6 @@ from .qos import output_qos, segment_subscription_qos
 from .parameters import declare
 from ..interfaces.wire import decode_segment
 from .messages import joint_state, point_cloud
-from ..core.servo import FlapCommand
 from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 
 NODE_NAME = "wing_node"
@@ -123,21 +122,17 @@ class WingNode(Node):
                         f"({self.resynchronised} so far)", throttle_duration_sec=1.0)
 
     def _jump_back(self, now: int) -> None:
-        """The clock went back to ``now``: the state there is the kept history's (the segment in
-        force continues until the servo's next one); before the kept history the wing restarts at
-        rest, holding the input angle its last command had at the last time (the servo does the
-        same and publishes it)."""
+        """The clock went back to ``now``: ``Timeline.clock_jumped_back`` decides (the history's
+        state there until the servo's next segment, or a restart at rest before the kept history,
+        as the servo does and publishes)."""
         tl = self._follower.timeline
-        if now >= tl.start_ns:
-            tl.truncate(now)
+        start = tl.start_ns
+        if tl.clock_jumped_back(now, self._last_ns) == TRUNCATED:
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns: continuing from the "
                                       "history's state there")
         else:
-            last = tl.last
-            angle = tl.input_angle(self._last_ns)
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns, before the kept history "
-                                      f"(from {tl.start_ns} ns): restarting at rest holding γ={angle:.6g} rad")
-            self._follower.restart(now, last.servo, FlapCommand.hold(angle), angle, 0.0)
+                                      f"(from {start} ns): restarting at rest holding γ={tl.last.gamma0:.6g} rad")
         self._grid.restart(now)
 
     # -- output --------------------------------------------------------------------------------

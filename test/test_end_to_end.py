@@ -10,11 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from sensor_msgs.msg import JointState, PointCloud2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness  # noqa: E402
 
 from efw_ros.analysis.bag import read_bag  # noqa: E402
+from efw_ros.interfaces import topics  # noqa: E402
+from efw_ros.interfaces.topics import EFW_TOPICS  # noqa: E402
+from efw_ros.ros.graph import GraphWatch  # noqa: E402
+from efw_ros.ros.recorder import NODE_NAME as RECORDER_NODE  # noqa: E402
 from efw_ros.analysis.key_numbers import scenario_start_ns  # noqa: E402
 from efw_ros.analysis.reevaluation import extrapolated_state, reevaluate, replay_timeline, unique_segments  # noqa: E402
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
@@ -32,14 +37,19 @@ commands:
 """
 
 
-def _wait_output(p, text, timeout=60):
-    assert RosHarness.wait_for(lambda: text in p.output() or not p.alive(), timeout, 0.05), p.output()
-    assert p.alive(), p.output()
+def _wait(what, pred, procs, timeout=60):
+    """Wait for ``pred`` (the graph or the messages a GraphWatch sees), failing early with the
+    output of a process that exited."""
+    ok = RosHarness.wait_for(lambda: pred() or not all(p.alive() for p in procs), timeout, 0.05)
+    dead = [p for p in procs if not p.alive()]
+    assert not dead, f"{dead[0].module} exited while waiting for {what}:\n{dead[0].output()}"
+    assert ok and pred(), f"timed out waiting for {what}"
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory, config_dir):
-    """One recorded run of the short scenario (module-scoped: ~10 s of processes)."""
+    """One recorded run of the short scenario (module-scoped: ~10 s of processes). The nodes are
+    known to be up from the ROS graph and their first messages (GraphWatch), not their logs."""
     d = tmp_path_factory.mktemp("e2e")
     scenario_path = d / "short.yaml"
     scenario_path.write_text(SHORT)
@@ -47,17 +57,25 @@ def run(tmp_path_factory, config_dir):
     cache = d / "cache"
     model = modal_model_for(load_wing_config(wing), cache_dir=cache)
     bag = d / "bag"
+    watch = GraphWatch("efw_e2e_watch")
+    watch.watch(topics.JOINT_STATES, JointState)
+    watch.watch(topics.POINTS, PointCloud2)
     rec = NodeProcess("efw_ros.cli", args=["record", "--out", str(bag)])
     procs = [rec]
     try:
-        _wait_output(rec, "recording into")
+        _wait("the recorder's subscriptions", lambda: all(RECORDER_NODE in watch.subscribers(t) for t in EFW_TOPICS),
+              procs)
         servo = NodeProcess("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0, "initial_angle": 0.0})
         wingp = NodeProcess("efw_ros.ros.wing_node", {"wing_config": str(wing), "cache_dir": str(cache)})
         procs += [servo, wingp]
-        _wait_output(servo, "holding")
-        _wait_output(wingp, "publishing at")
-        for topic in ("/servo/segment", "/joint_states", "/wing/points"):   # matched before the first command
-            _wait_output(rec, f"first message on {topic}\n")
+        _wait("servo_node", lambda: watch.count(topics.JOINT_STATES) > 0
+              and all("servo_node" in watch.subscribers(t) for t in topics.COMMAND_TOPICS), procs)
+        _wait("wing_node", lambda: watch.count(topics.POINTS) > 0, procs)
+        for topic in (topics.SEGMENT, topics.JOINT_STATES, topics.POINTS):   # subscribed before the first command
+            _wait(f"the recorder on {topic}", lambda t=topic: RECORDER_NODE in watch.subscribers(t)
+                  and bool(watch.publishers(t)), procs)
+        watch.unwatch(topics.JOINT_STATES)
+        watch.unwatch(topics.POINTS)
         player = NodeProcess("efw_ros.ros.command_player", {"scenario": str(scenario_path), "min_subscribers": 2,
                                                         "wait_for_subscribers": 30.0})
         procs.append(player)
@@ -68,6 +86,7 @@ def run(tmp_path_factory, config_dir):
         for p in (servo, wingp):
             p.stop(signal.SIGINT)
     finally:
+        watch.close()
         for p in procs:
             p.close()
     return dict(dir=d, bag=bag, model=model, cache=cache, scenario=load_scenario(scenario_path),
@@ -195,7 +214,7 @@ def test_efw_demo_runs_the_nodes_and_cleans_up(tmp_path):
     assert work not in ps and str(out / "bag") not in ps
     for name in ("demo_flap_angle.png", "demo_node_histories.png", "demo_first_cycle.png", "report.md"):
         assert (out / name).is_file()
-    assert f"results in {out}/" in r.stdout and "recorder receives servo and wing" in r.stdout
+    assert f"results in {out}/" in r.stdout and "recorder subscribed to servo and wing" in r.stdout
     rec = read_bag(out / "bag")
     assert rec.counts["/flap_sine_cmd"] == 1 and rec.counts["/flap_angle_cmd"] == 1
     assert "messages equal to neither: 0" in (out / "report.md").read_text()

@@ -19,8 +19,18 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from ..core.errors import InputError
 import yaml
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray
+
+from ..core.errors import InputError
+from ..interfaces import topics
+from ..interfaces.topics import EFW_TOPICS
+from ..interfaces.wire import decode_segment
+from ..ros.graph import GraphWatch
+from ..ros.qos import segment_subscription_qos
+from ..ros.recorder import NODE_NAME as RECORDER_NODE
+from ..ros.servo_node import NODE_NAME as SERVO_NODE
 from ..analysis.report import analyze
 from ..core.resources import writable_dir
 from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
@@ -164,24 +174,42 @@ def run(args) -> int:
 
     previous_term = signal.signal(signal.SIGTERM, on_term)
     status = 1
+    watch = None
     try:
+        # readiness from ROS itself: the graph (who subscribes to what) and the messages that
+        # reach a watching node of this process, never the children's log text
+        os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "ROS_LOG_DIR")})
+        os.environ.pop("ROS_STATIC_PEERS", None)
+        watch = GraphWatch("efw_demo_watch")
+        watch.watch(topics.SEGMENT, Float64MultiArray, segment_subscription_qos(), keep=True)
+        watch.watch(topics.JOINT_STATES, JointState)
+        watch.watch(topics.POINTS, PointCloud2)
         rec = start("recorder", [py, "-m", "efw_ros.cli", "record", "--out", str(bag), "--storage", args.storage])
-        _wait_for(lambda: "recording into" in rec.output(), args.timeout, [rec], "the recorder")
+        _wait_for(lambda: all(RECORDER_NODE in watch.subscribers(t) for t in EFW_TOPICS), args.timeout, [rec],
+                  "the recorder's subscriptions")
         say("recorder up")
         servo = start("servo_node", [py, "-m", "efw_ros.ros.servo_node"] + ros)
         wing = start("wing_node", [py, "-m", "efw_ros.ros.wing_node"] + ros)
-        _wait_for(lambda: "holding" in servo.output(), args.timeout, [rec, servo, wing], "servo_node")
+        _wait_for(lambda: (watch.count(topics.JOINT_STATES) > 0 and watch.count(topics.SEGMENT) > 0
+                           and all(SERVO_NODE in watch.subscribers(t) for t in topics.COMMAND_TOPICS)),
+                  args.timeout, [rec, servo, wing], "servo_node (its command subscriptions, joint_states)")
         say("servo_node up")
-        _wait_for(lambda: "publishing at" in wing.output(), args.timeout, [rec, servo, wing], "wing_node")
+        _wait_for(lambda: watch.count(topics.POINTS) > 0, args.timeout, [rec, servo, wing],
+                  "wing_node (wing/points)")
         say("wing_node up")
-        # the servo's initial segment and the wing's first cloud in the bag before the first command
-        for topic in ("/servo/segment", "/joint_states", "/wing/points"):
-            _wait_for(lambda t=topic: f"first message on {t}\n" in rec.output(), args.timeout, [rec, servo, wing],
-                      f"the recorder to receive {topic}")
-        say("recorder receives servo and wing")
+        # the bag holds the servo's initial segment and the wing's clouds from before the first
+        # command: the recorder subscribes to each topic the nodes publish (and they reach this
+        # process, so they are delivered)
+        for topic in (topics.SEGMENT, topics.JOINT_STATES, topics.POINTS):
+            _wait_for(lambda t=topic: RECORDER_NODE in watch.subscribers(t) and bool(watch.publishers(t)),
+                      args.timeout, [rec, servo, wing], f"the recorder to subscribe to {topic}")
+        watch.unwatch(topics.JOINT_STATES)
+        watch.unwatch(topics.POINTS)
+        say("recorder subscribed to servo and wing")
         player = start("command_player", [py, "-m", "efw_ros.ros.command_player"] + ros)
-        _wait_for(lambda: "t = 0.000 s" in player.output(), args.timeout, [rec, servo, wing, player],
-                  "the first command")
+        # the first command has started when the servo publishes a segment after its initial one
+        _wait_for(lambda: len({decode_segment(m).t0_ns for m in watch.messages(topics.SEGMENT)}) > 1, args.timeout,
+                  [rec, servo, wing, player], "the servo's first commanded segment")
         t0 = time.monotonic()
         say(f"scenario {scenario_path.name} started: recording {duration:g} s")
         next_tick = 1.0
@@ -238,6 +266,8 @@ def run(args) -> int:
         print(f"efw demo: error: {exc}", file=sys.stderr)
         status = 1
     finally:
+        if watch is not None:
+            watch.close()
         for p in reversed(procs):
             try:
                 p.stop(timeout=5)

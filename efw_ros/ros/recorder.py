@@ -30,6 +30,7 @@ from rosbags.typesys import Stores, get_typestore
 from ..core.errors import InputError
 from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
 
+NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
 
@@ -114,7 +115,7 @@ def _profile(reliable: bool, transient_local: bool):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
 
 
-def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = "efw_recorder", context=None,
+def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = NODE_NAME, context=None,
                        on_first_message=None):
     """The recorder node: raw subscriptions on ``topics`` writing into ``bag``;
     ``on_first_message(topic)`` is called when a topic's first message has been written."""

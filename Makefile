@@ -1,7 +1,9 @@
 # efw_ros: one-command set-up, tests and the paper's scenario end to end.
 #   make setup   .venv (Python 3.11) with the ROS 2 Jazzy wheels, efw_ros installed (data files and
 #                ament index entry included), test tools, and CalculiX (Debian calculix-ccx).
-#   make test    set-up if needed, then the whole test suite.
+#   make test    set-up if needed, then the import contracts (lint-imports), ruff and the whole
+#                test suite; any of them failing fails the target.
+#   make lint    the import contracts and ruff only.
 #   make demo    set-up if needed, then the paper's scenario through the real nodes into out/demo/.
 #   make bench   the benchmark scripts under bench/.
 PYTHON ?= python3.11
@@ -17,7 +19,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell shuf -i 1-101 -n 1)
 export ROS_LOG_DIR ?= $(shell mktemp -d /tmp/efw_ros_log.XXXXXX)
 
-.PHONY: setup test demo bench clean
+.PHONY: setup lint test demo bench clean
 setup: $(STAMP)
 
 $(DEPS): requirements-ros.txt requirements-dev.txt
@@ -34,7 +36,11 @@ $(STAMP): $(DEPS) $(SRC)
 	@rm -rf build efw_ros.egg-info
 	@touch $@
 
-test: setup
+lint: setup
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/ruff check .
+
+test: lint
 	$(VPY) -m pytest test
 
 demo: setup

@@ -47,7 +47,7 @@ def main(argv=None):
     rows, results = [], {}
     for ns, nc in ((25, 15), (50, 30), (100, 60)):
         cfg = replace(base, mesh=Mesh(span_elements=ns, chord_elements=nc))
-        t_fem, fem = best_time(lambda: solve_modes(cfg), 1 if ns >= 100 else args.repeat)
+        t_fem, fem = best_time(lambda cfg=cfg: solve_modes(cfg), 1 if ns >= 100 else args.repeat)
         ccx, t_ccx = None, float("nan")
         if not (ns >= 100 and args.no_ccx_fine):
             with tempfile.TemporaryDirectory(prefix="efw_bench_ccx_") as work:

@@ -29,13 +29,13 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(int.from_bytes(os.urandom(1), "little") % 100 + 1))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="efw_bench_log_"))
 
+from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from efw_ros.interfaces.wire import decode_segment, stamp_ns  # noqa: E402
 from efw_ros.core.model_sources import wing_modal_model  # noqa: E402
-from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
+from efw_ros.interfaces.wire import decode_segment, stamp_ns  # noqa: E402
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -57,7 +57,7 @@ def run_case(wing_config, rate, seconds, n_commands, cache_dir):
     try:
         segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
         modal = ros.subscribe("wing/modal_state", JointState, 1000)
-        points = ros.subscribe("wing/points", PointCloud2, 100, raw=True)
+        _points = ros.subscribe("wing/points", PointCloud2, 100, raw=True)   # a reader, as in use
         angle = ros.publisher("flap_angle_cmd", Float64, QoSProfile(depth=10))
         sine = ros.publisher("flap_sine_cmd", Float64MultiArray, QoSProfile(depth=10))
         if not ros.wait_for(lambda: len(modal) >= 5 and angle.get_subscription_count() >= 1, 120):

@@ -24,8 +24,8 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros.paper import paper_solution as ps  # noqa: E402
 from efw_ros.core.model_sources import load_modal_model  # noqa: E402
+from efw_ros.paper import paper_solution as ps  # noqa: E402
 
 ZC, WC, GMAX, F_HZ, TG, GG = 0.5, 6.0, math.radians(30.0), 1.0, 4.2, math.radians(5.0)
 

@@ -16,9 +16,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence  # noqa: E402
 from efw_ros.core.model_sources import modal_model_for  # noqa: E402
 from efw_ros.core.wing_config import load_wing_config  # noqa: E402
+from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence  # noqa: E402
 
 
 def main(argv=None):

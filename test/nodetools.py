@@ -160,7 +160,7 @@ def run_to_exit(module: str, params: Optional[Dict[str, object]] = None, timeout
             rc = p.wait(timeout)
         except subprocess.TimeoutExpired:
             p.kill()
-            raise AssertionError(f"{module} still running after {timeout} s:\n{p.output()}")
+            raise AssertionError(f"{module} still running after {timeout} s:\n{p.output()}") from None
         return rc, p.output()
 
 
@@ -316,6 +316,7 @@ def reference_timeline(segments: Sequence, model=None, check_tol: float = 1e-12,
     Checks each later segment's (γ0, γ̇0) against the chain's own state at its t0 (a segment
     missing from ``segments`` fails the check)."""
     import numpy as np
+
     from efw_ros.core.timeline import Timeline
     first = segments[0]
     e = np.zeros(0)

@@ -18,10 +18,10 @@ from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
 from efw_ros.analysis.report import analyze
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
 from efw_ros.core.model_sources import modal_model_for
-from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
 from efw_ros.core.scenario import Scenario
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.wing_config import load_wing_config
+from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

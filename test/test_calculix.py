@@ -166,8 +166,10 @@ def test_ccx_gim_equals_lumped_sum_phi_y_dm(ccx_run):
     shapes with lumped nodal masses: same sign (our w-up convention) and size."""
     m = ccx_run["oop"]
     nc, ns = 15, 25
-    wx = np.ones(nc + 1); wx[[0, -1]] = 0.5
-    wy = np.ones(ns + 1); wy[[0, -1]] = 0.5
+    wx = np.ones(nc + 1)
+    wx[[0, -1]] = 0.5
+    wy = np.ones(ns + 1)
+    wy[[0, -1]] = 0.5
     dm = np.outer(wy, wx) * (0.300 / nc) * (0.500 / ns) * 0.001 * 2710.0
     dm[:, 0] += wy * (0.500 / ns) * math.pi * 0.002 ** 2 * 2710.0
     dm = dm.ravel()

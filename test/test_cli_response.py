@@ -31,8 +31,11 @@ def reference_first_modes(times, n=3):
     def rhs(t, x, gin):
         gdd = wc * wc * (gin(t) - x[0]) - 2 * zc * wc * x[1]
         return np.concatenate([[x[1], gdd], x[2 + n:], -om ** 2 * x[2:2 + n] - 2 * zr * om * x[2 + n:] + gim * gdd])
-    sine = lambda t: math.radians(30) * math.sin(2 * math.pi * t)
-    hold = lambda t: math.radians(5)
+    def sine(t):
+        return math.radians(30) * math.sin(2 * math.pi * t)
+
+    def hold(t):
+        return math.radians(5)
     scale = np.concatenate([[1, 3], np.full(n, 1e-2), np.full(n, 1e-1)])
     kw = dict(method="DOP853", rtol=1e-12, atol=1e-15, dense_output=True)
     s1 = solve_ivp(lambda t, z: rhs(t, z * scale, sine) / scale, (0, 4.2), np.zeros(2 + 2 * n), **kw)

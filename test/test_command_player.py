@@ -11,11 +11,11 @@ from std_msgs.msg import Float64, Float64MultiArray
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness, run_to_exit  # noqa: E402
 
-from efw_ros.interfaces.topics import ANGLE_CMD, SINE_CMD  # noqa: E402
-from efw_ros.ros.command_player import command_messages  # noqa: E402
 from efw_ros.core.errors import InputError  # noqa: E402
 from efw_ros.core.scenario import Scenario, load_scenario  # noqa: E402
 from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
+from efw_ros.interfaces.topics import ANGLE_CMD, SINE_CMD  # noqa: E402
+from efw_ros.ros.command_player import command_messages  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
 initial_angle_deg: 0.0

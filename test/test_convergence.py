@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence
 from efw_ros.core.errors import InputError
 from efw_ros.core.model_sources import modal_model_for
 from efw_ros.core.wing_config import load_wing_config
+from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence
 
 ZC, WC, GMAX, WF, TG, GG = 0.5, 6.0, math.radians(30), 2 * math.pi, 4.2, math.radians(5)
 

@@ -16,10 +16,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness  # noqa: E402
 
 from efw_ros.analysis.bag import read_bag  # noqa: E402
-from efw_ros.interfaces import topics  # noqa: E402
-from efw_ros.interfaces.topics import EFW_TOPICS  # noqa: E402
-from efw_ros.ros.graph import GraphWatch  # noqa: E402
-from efw_ros.ros.recorder import NODE_NAME as RECORDER_NODE  # noqa: E402
 from efw_ros.analysis.key_numbers import scenario_start_ns  # noqa: E402
 from efw_ros.analysis.reevaluation import extrapolated_state, reevaluate, replay_timeline, unique_segments  # noqa: E402
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
@@ -27,6 +23,10 @@ from efw_ros.core.model_sources import modal_model_for  # noqa: E402
 from efw_ros.core.scenario import load_scenario  # noqa: E402
 from efw_ros.core.timeline import Timeline  # noqa: E402
 from efw_ros.core.wing_config import load_wing_config  # noqa: E402
+from efw_ros.interfaces import topics  # noqa: E402
+from efw_ros.interfaces.topics import EFW_TOPICS  # noqa: E402
+from efw_ros.ros.graph import GraphWatch  # noqa: E402
+from efw_ros.ros.recorder import NODE_NAME as RECORDER_NODE  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
 initial_angle_deg: 0.0

@@ -158,6 +158,7 @@ def test_point_clamp_without_rod_warns():
     """A single clamped node on a bare plate is a point clamp (mesh-dependent stiffness): warn."""
     import warnings as _w
     from dataclasses import replace
+
     from efw_ros.core.fem import MeshDependentSupportWarning, assemble
     from efw_ros.core.wing_config import Mesh, WingConfig
     bare = WingConfig(rod=None, mesh=Mesh(span_elements=4, chord_elements=3))

@@ -98,6 +98,7 @@ def test_deformed_wing_by_hand():
     """Eq. 61 then 62 in one call: node (x=0.1, y=0.4), z_E = 2·0.01 + (−1)·0.005 = 0.015 m up; at
     γ = 0.3 rad, REP 103: (−0.1, −0.4 cos γ − 0.015 sin γ, −0.4 sin γ + 0.015 cos γ)."""
     import math
+
     from efw_ros.core.kinematics import deformed_wing
     xyz, w = deformed_wing([[0.1, 0.4]], [[2.0], [-1.0]], [0.01, 0.005], 0.3)
     assert w[0] == pytest.approx(0.015, abs=1e-15)

@@ -6,13 +6,13 @@ follows the last segment exactly."""
 import time
 
 import numpy as np
+from nodetools import RosHarness, reference_timeline, start_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
-from efw_ros.interfaces.wire import decode_segment, stamp_ns
 from efw_ros.core.model_sources import wing_modal_model
-from nodetools import RosHarness, reference_timeline, start_node
+from efw_ros.interfaces.wire import decode_segment, stamp_ns
 
 SEGMENT_QOS = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LOAD_S = 10.0

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from nodetools import RosHarness
 
 ROOT = Path(__file__).resolve().parents[1]

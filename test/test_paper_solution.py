@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.paper import paper_solution as ps
 from efw_ros.core.errors import InputError
+from efw_ros.paper import paper_solution as ps
 
 # Table 3 and the first three modes of Table 1 / Table 2
 WC, ZC, WF, GMAX, TG, GG, ZR = 6.0, 0.5, 2 * math.pi, math.radians(30), 4.2, math.radians(5), 0.07

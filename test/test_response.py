@@ -338,7 +338,7 @@ def test_cached_plan_serves_new_amplitude_phase_offset_and_initial_state(servo):
     rng = np.random.default_rng(5)
     tau = np.linspace(0, 1.5, 601)
     first = None
-    for k in range(3):
+    for _ in range(3):
         cmd = FlapCommand.sine(rng.uniform(0.05, 0.4), 2.0, offset=rng.uniform(-0.3, 0.3), phase=rng.uniform(-3, 3))
         kw = dict(gamma0=rng.normal(0, 0.2), gamma_dot0=rng.normal(0, 1), eta0=rng.normal(0, 1e-3, 10),
                   eta_dot0=rng.normal(0, 1e-2, 10))

@@ -10,10 +10,9 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from efw_ros.core.errors import InputError
-from efw_ros.interfaces.wire import (SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, segment_from_values,
-                                     stamp_ns)
-from efw_ros.ros.messages import encode_segment, joint_state, point_cloud, time_msg
 from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.interfaces.wire import SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, segment_from_values, stamp_ns
+from efw_ros.ros.messages import encode_segment, joint_state, point_cloud, time_msg
 
 T0 = 1_797_135_364_410_686_665  # ns: a present-day ROS time, beyond float64's exact integers
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

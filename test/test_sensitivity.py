@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from efw_ros.core.errors import InputError
 from efw_ros.paper import paper_solution as ps
 from efw_ros.paper import sensitivity as sens
-from efw_ros.core.errors import InputError
 
 
 def integrated_steady_amplitude(wf, wr, wc, zr, zc, gim, gmax):

@@ -7,14 +7,14 @@ import time
 
 import numpy as np
 import pytest
+from nodetools import ROOT, RosHarness, reference_timeline, run_to_exit, start_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from scipy.integrate import solve_ivp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from efw_ros.interfaces.wire import decode_segment, stamp_ns
 from efw_ros.core.servo import FlapCommand, Servo
-from nodetools import ROOT, RosHarness, reference_timeline, run_to_exit, start_node
+from efw_ros.interfaces.wire import decode_segment, stamp_ns
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 ZETA_C, OMEGA_C = 0.5, 6.0

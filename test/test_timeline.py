@@ -91,7 +91,7 @@ def test_paper_scenario_vs_extended_precision_matrix_exponential():
     two_pi = 2 * LD("3.14159265358979323846264338327950288")
     wc, zc = LD(6.0), LD(0.5)
     for r in range(10):
-        def system(sine):
+        def system(sine, r=r):
             # states: c, s, k (γ_in = c + s), γ, γ̇, η_r, η̇_r
             A = np.zeros((7, 7), dtype=LD)
             if sine:

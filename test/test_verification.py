@@ -5,8 +5,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
-from efw_ros.paper.verification import newmark_point_force, point_force_check
 from efw_ros.core.wing_config import load_wing_config
+from efw_ros.paper.verification import newmark_point_force, point_force_check
 
 
 def test_newmark_matches_numerical_integration_on_a_small_damped_system():

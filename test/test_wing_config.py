@@ -6,8 +6,8 @@ import pytest
 import yaml
 
 from efw_ros.core.errors import InputError
-from efw_ros.core.wing_config import from_dict, load_wing_config
 from efw_ros.core.resources import installed_config
+from efw_ros.core.wing_config import from_dict, load_wing_config
 
 PAPER = {
     "plate": {"chord": 0.300, "span": 0.500, "thickness": 0.001},

@@ -7,16 +7,15 @@ import time
 
 import numpy as np
 import pytest
+from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
-from efw_ros.core.model_sources import load_modal_model
-from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
+from efw_ros.core.model_sources import load_modal_model, wing_modal_model
 from efw_ros.core.servo import FlapCommand
-from efw_ros.core.model_sources import wing_modal_model
-from nodetools import ROOT, ClockDriver, RosHarness, reference_timeline, run_to_exit, start_node
+from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 F32 = 2.0 ** -23  # float32 spacing relative to the value
@@ -270,9 +269,9 @@ def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(mod
     rest starts the modes at rest (warned); a segment older than the wing's current one truncates
     the history there and chains from its state; a clock jump back before the kept history
     restarts the wing at rest, holding the last command's angle."""
-    from efw_ros.ros.messages import encode_segment
-    from efw_ros.interfaces.wire import ServoSegment
     from efw_ros.core.servo import Servo
+    from efw_ros.interfaces.wire import ServoSegment
+    from efw_ros.ros.messages import encode_segment
     ros = RosHarness("wing_past_test")
     wing = None
     try:
@@ -334,7 +333,7 @@ def test_segments_from_the_past_truncate_and_a_jump_before_the_history_rests(mod
         late = [(s, c) for s, c in late if s < 1_000_000_000_000]
         assert len(late) >= 15
         nodes = model.nodes
-        for s, c in late:
+        for _, c in late:
             assert np.all(np.isfinite(c)) and np.all(c[:, 3] == 0.0)        # modes exactly at rest
             assert abs(gamma_from_cloud(nodes, c) - (-0.2)) < 1e-6           # holding the last command's angle
         rest = [m for m in modal.messages[km:] if stamp_ns(m.header.stamp) < 1_000_000_000_000]

@@ -87,15 +87,6 @@ def plot_node_histories(rec: Recording, nodes: Dict[str, int], model, t_ref_ns: 
     return save_figure(fig, path)
 
 
-def grid_shape(model) -> Tuple[int, int]:
-    """(nodes along the span, nodes along the chord) of the model's mesh."""
-    if model.grid is not None:
-        ns, nc = model.grid
-        return ns + 1, nc + 1
-    nc1 = int(np.sum(np.isclose(model.nodes[:, 1], model.nodes[0, 1])))
-    return model.n_nodes // nc1, nc1
-
-
 def _draw_wing(ax, pts: np.ndarray, shape, wmax: float, cmap, limits):
     X, Y, Z = (pts[:, i].reshape(shape) for i in range(3))
     W = pts[:, 3].reshape(shape)

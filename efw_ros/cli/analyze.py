@@ -1,5 +1,6 @@
 """``efw analyze``: figures, animation and report of a recorded efw_ros run (a rosbag2 bag)."""
 from __future__ import annotations
+
 from ..analysis.bag import read_bag
 from ..analysis.report import analyze
 from ..core.model_sources import wing_modal_model

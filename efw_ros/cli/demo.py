@@ -23,7 +23,12 @@ import yaml
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
+from ..analysis.report import analyze
 from ..core.errors import InputError
+from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
+from ..core.resources import installed_config, writable_dir
+from ..core.scenario import load_scenario
+from ..core.wing_config import load_wing_config
 from ..interfaces import topics
 from ..interfaces.topics import EFW_TOPICS
 from ..interfaces.wire import decode_segment
@@ -31,12 +36,6 @@ from ..ros.graph import GraphWatch
 from ..ros.qos import segment_subscription_qos
 from ..ros.recorder import NODE_NAME as RECORDER_NODE
 from ..ros.servo_node import NODE_NAME as SERVO_NODE
-from ..analysis.report import analyze
-from ..core.resources import writable_dir
-from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
-from ..core.scenario import load_scenario
-from ..core.wing_config import load_wing_config
-from ..core.resources import installed_config
 
 HELP = "the paper's scenario through servo_node, wing_node, recorder and command_player, analysed into out/demo/"
 

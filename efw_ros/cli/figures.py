@@ -1,14 +1,14 @@
 """``efw figures``: the paper's figures that need no recording (Fig. 2-3, 7, 8, 11, glide restart)."""
 from __future__ import annotations
-from ..core.resources import writable_dir
-from ..paper.convergence import mode_convergence, plot_mode_convergence
+
 from ..core.model_sources import modal_model_for
-from ..plotting import plot_mode_shapes
-from ..paper.sensitivity import plot_sensitivity
-from ..paper.paper_solution import plot_glide_restart
-from ..paper.verification import plot_point_force_check, point_force_check
+from ..core.resources import installed_config, writable_dir
 from ..core.wing_config import load_wing_config
-from ..core.resources import installed_config
+from ..paper.convergence import mode_convergence, plot_mode_convergence
+from ..paper.paper_solution import plot_glide_restart
+from ..paper.sensitivity import plot_sensitivity
+from ..paper.verification import plot_point_force_check, point_force_check
+from ..plotting import plot_mode_shapes
 
 HELP = "figures needing no bag: sensitivity maps (Fig. 2-3), mode shapes (Fig. 7), FE check (Fig. 8), mode convergence (Fig. 11)"
 

@@ -5,11 +5,12 @@ import json
 import math
 
 import numpy as np
+
 from ..core.errors import InputError
-from ..core.wing_config import load_wing_config
-from ..core.resources import installed_config
-from ..core.model_sources import load_modal_model
 from ..core.fem import assemble, solve_modes
+from ..core.model_sources import load_modal_model
+from ..core.resources import installed_config
+from ..core.wing_config import load_wing_config
 from ..plotting import plot_mode_shapes
 
 HELP = ("natural frequencies, generalised inertial moments (Eq. 16) and mode shapes of the wing (FEM), "

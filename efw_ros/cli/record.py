@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import signal
 import sys
-from ..ros.recorder import STORAGES
+
 from ..interfaces.topics import EFW_TOPICS
-from ..ros.recorder import record
+from ..ros.recorder import STORAGES, record
 
 HELP = "record efw_ros topics into a rosbag2 bag (mcap or sqlite3) until --duration or Ctrl-C"
 

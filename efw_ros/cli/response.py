@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import sys
+
 import numpy as np
+
 from ..core.errors import InputError, require_finite
 from ..core.model_sources import load_modal_model, modal_model_for
+from ..core.resources import installed_config
 from ..core.scenario import load_scenario, seconds_to_ns
 from ..core.wing_config import load_wing_config
-from ..core.resources import installed_config
 
 HELP = "exact closed-form response (γ, γ̇, γ̈, η_r) over a scenario, written as CSV"
 
@@ -17,7 +19,8 @@ def add_arguments(p) -> None:
     src.add_argument("--modes", metavar="FILE", help="modal model: .npz, tables .yaml (config/paper_modes.yaml), CalculiX .dat/.frd")
     src.add_argument("--config", metavar="WING_YAML", help="wing YAML: FEM modes (cached)")
     p.add_argument("--scenario", metavar="YAML", default=None,
-                   help="scenario YAML (default: the installed config/scenario_paper.yaml); its modal_damping, if set, overrides the modes' damping")
+                   help="scenario YAML (default: the installed config/scenario_paper.yaml); "
+                        "its modal_damping, if set, overrides the modes' damping")
     p.add_argument("--t-end", type=float, default=None, help="end time [s] (default: the scenario's t_end, else 10)")
     p.add_argument("--dt", type=float, default=0.001, help="output step [s] (default 0.001)")
     p.add_argument("--n-modes", type=int, default=None, help="use only the first N modes")

@@ -25,7 +25,6 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Optional, Tuple
 
 from .errors import InputError, load_yaml, require_finite

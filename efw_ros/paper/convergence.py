@@ -19,8 +19,8 @@ from typing import Optional
 import numpy as np
 
 from ..core.errors import InputError, require_finite
-from ..core.scenario import load_scenario, seconds_to_ns
 from ..core.resources import installed_config
+from ..core.scenario import load_scenario, seconds_to_ns
 from ..plotting import pyplot, save_figure
 
 

@@ -370,7 +370,7 @@ def plot_glide_restart(model_or_result, path, window=(3.0, 8.0)):
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     panels = (("gamma", "γ [deg]", math.degrees(1.0)), ("gamma_ddot", "γ̈ [rad/s²]", 1.0), ("eta", "η_1 [√kg·m]", 1.0))
     for ax, (key, label, scale) in zip(axes, panels):
-        def sig(r):
+        def sig(r, key=key):
             return r.eta[:, 0] if key == "eta" else getattr(r, key)
         ax.plot(t[sel], sig(res.exact)[sel] * scale, color="k", lw=1.5, label="exact chaining (γ, γ̇, η, η̇ carried over)")
         for restart, p in res.paper.items():

@@ -19,15 +19,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from ..core.errors import InputError
-from ..interfaces import topics
-from ..interfaces.wire import FLAP_JOINT
-from .runner import run_node
-from .publication import HISTORY, sample_grid
-from .qos import output_qos, segment_qos
-from .parameters import declare
-from .messages import encode_segment, joint_state
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
+from ..interfaces import topics
+from ..interfaces.wire import FLAP_JOINT
+from .messages import encode_segment, joint_state
+from .parameters import declare
+from .publication import HISTORY, sample_grid
+from .qos import output_qos, segment_qos
+from .runner import run_node
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)

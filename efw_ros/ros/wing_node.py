@@ -20,16 +20,16 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from ..core.errors import InputError
-from ..interfaces import topics
 from ..core.kinematics import deformed_wing
 from ..core.model_sources import wing_modal_model
-from .runner import run_node
-from .publication import HISTORY, sample_grid
-from .qos import output_qos, segment_subscription_qos
-from .parameters import declare
+from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from ..interfaces import topics
 from ..interfaces.wire import decode_segment
 from .messages import joint_state, point_cloud
-from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from .parameters import declare
+from .publication import HISTORY, sample_grid
+from .qos import output_qos, segment_subscription_qos
+from .runner import run_node
 
 NODE_NAME = "wing_node"
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost

@@ -20,7 +20,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros import calculix  # noqa: E402
+from efw_ros.core import calculix  # noqa: E402
 from efw_ros.core.fem import solve_modes  # noqa: E402
 from efw_ros.core.wing_config import Mesh, load_wing_config  # noqa: E402
 

@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from efw_ros import response  # noqa: E402
+from efw_ros.core import response  # noqa: E402
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
 from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
 from efw_ros.core.timeline import Timeline  # noqa: E402

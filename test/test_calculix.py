@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from efw_ros.core import calculix
-from efw_ros.core.calculix import CalculixError, read_frequency_result, run_ccx, write_frequency_deck
+from efw_ros.core.calculix import CalculixError, run_ccx, write_frequency_deck
+from efw_ros.core.calculix_results import out_of_plane_share, read_frequency_result
 from efw_ros.core.errors import InputError
 from efw_ros.core.model_sources import load_modal_model
 from efw_ros.core.wing_config import Mesh, Rod, Support, load_wing_config
@@ -139,7 +140,7 @@ def test_ccx_mass_and_hinge_inertia_analytic(ccx_run):
 
 
 def test_ccx_in_plane_mode_is_the_papers_sixth(ccx_run):
-    share = calculix.out_of_plane_share(ccx_run["dat"])
+    share = out_of_plane_share(ccx_run["dat"])
     in_plane = np.flatnonzero(share < 0.5)
     assert share[share >= 0.5].min() > 0.999 and share[in_plane].max() < 1e-6   # cleanly separated
     first = in_plane[0]

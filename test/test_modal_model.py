@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from efw_ros import __version__
-from efw_ros.core import calculix
+from efw_ros.core import calculix_results
 from efw_ros.core.errors import InputError
 from efw_ros.core.fem import solve_modes
 from efw_ros.core.modal_model import FORMAT_VERSION, ModalModel
@@ -147,7 +147,7 @@ def test_unknown_suffix(tmp_path):
 @pytest.mark.parametrize("suffix", [".dat", ".frd"])
 def test_calculix_results_dispatch(tmp_path, monkeypatch, suffix):
     seen = []
-    monkeypatch.setattr(calculix, "read_frequency_result",
+    monkeypatch.setattr(calculix_results, "read_frequency_result",
                         lambda path: seen.append(path) or ModalModel(omega=[1.0], gim=[0.0], zeta=0.0, source="calculix"))
     p = tmp_path / f"wing{suffix}"
     p.write_text("")

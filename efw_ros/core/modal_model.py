@@ -2,7 +2,7 @@
 Γ_r (Eq. 16) and modal damping ζ_r, and its own ``.npz`` file.
 
 This is the bottom of the model's sources: the plate + rod finite-element model (``fem``), the
-paper's tables (``modal_tables``) and CalculiX results (``calculix``) each build a ModalModel, and
+paper's tables (``modal_tables``) and CalculiX results (``calculix_results``) each build a ModalModel, and
 ``model_sources`` picks one of them for a file or a wing config. Nothing here imports them.
 
 Mode shapes are the out-of-plane displacement w (+z, the wing frame of docs/architecture.md) of the

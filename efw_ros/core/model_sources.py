@@ -1,7 +1,7 @@
 """Where a modal model comes from: a file, or the FEM solve of a wing config (cached).
 
 - ``load_modal_model(path)`` dispatches on the file type: ``.npz`` (``ModalModel.save``),
-  ``.yaml``/``.yml`` tables (``modal_tables``), a CalculiX ``.dat``/``.frd`` result (``calculix``).
+  ``.yaml``/``.yml`` tables (``modal_tables``), a CalculiX ``.dat``/``.frd`` result (``calculix_results``).
 - ``modal_model_for(cfg, cache_dir)``: the FEM modes of a WingConfig (``fem``), cached as
   ``modes_<digest>.npz``.
 - ``wing_modal_model(...)``: the model that drives wing/points, from the parameters wing_node,
@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
-from . import calculix, fem
+from . import calculix_results, fem
 from .errors import InputError
 from .modal_model import ModalModel
 from .modal_tables import load_modal_tables
@@ -37,7 +37,7 @@ def load_modal_model(path) -> ModalModel:
     if suffix in (".yaml", ".yml"):
         return load_modal_tables(p)
     if suffix in (".dat", ".frd"):
-        return calculix.read_frequency_result(p)
+        return calculix_results.read_frequency_result(p)
     raise InputError("modal_model", f"unknown file type {suffix!r} (expected .npz, .yaml, .yml, .dat or .frd)")
 
 

@@ -1,4 +1,8 @@
 """The one error type for bad input: a ValueError that names the offending field."""
+from pathlib import Path
+
+import numpy as np
+import yaml
 
 
 class InputError(ValueError):
@@ -30,7 +34,6 @@ def require_array(field: str, value, n=None, *, vector: bool = True, broadcast: 
 
     ``vector``: must be 1-D (of length ``n`` if given; with ``broadcast`` a scalar becomes ``n``
     copies). Otherwise any shape. All entries finite, and > 0 / >= 0 if asked."""
-    import numpy as np
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -54,9 +57,6 @@ def require_array(field: str, value, n=None, *, vector: bool = True, broadcast: 
 def load_yaml(path, field: str):
     """Parse the YAML file ``path``; a missing file or malformed YAML raises InputError naming
     ``field``."""
-    from pathlib import Path
-
-    import yaml
     p = Path(path)
     if not p.is_file():
         raise InputError(field, f"no such file: {p}")

@@ -21,6 +21,7 @@ from typing import Optional, Tuple
 
 from .errors import InputError, load_yaml, require_finite
 from .servo import FlapCommand, Servo, require_command, require_servo
+from .timeline import Timeline
 
 NS_PER_S = 1_000_000_000
 
@@ -71,7 +72,6 @@ class Scenario:
     def timeline(self, model, *, t0_ns: int = 0, max_segments: Optional[int] = None):
         """A Timeline of ``model`` (a ModalModel; ``modal_damping`` applied if set) with every
         command queued at t0_ns + t: from rest at ``initial_angle``."""
-        from .timeline import Timeline
         if self.modal_damping is not None:
             model = model.with_damping(self.modal_damping)
         tl = Timeline.from_model(model, self.servo, t0_ns=t0_ns, gamma0=self.initial_angle,

@@ -18,6 +18,7 @@ from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
 from efw_ros.analysis.report import analyze
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
 from efw_ros.core.model_sources import modal_model_for
+from efw_ros.core.response import ROW_GAMMA
 from efw_ros.core.scenario import Scenario
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.wing_config import load_wing_config
@@ -51,11 +52,13 @@ def _header(t_ns, frame=""):
     return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
 
 
-def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None):
+def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None,
+              joints=("flap",)):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
     ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
-    sine segment continued (what the wing node does before the new segment reaches it)."""
+    sine segment continued (what the wing node does before the new segment reaches it).
+    ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -70,8 +73,9 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     tj = np.arange(T0 - 400_000_000, T0 + int(t_end * 1e9), 5_000_000, dtype=np.int64)
     st = tl.state(np.clip(tj, T0, None))
     for k, t in enumerate(tj):
-        m = T["sensor_msgs/msg/JointState"](header=_header(t), name=["flap"], position=np.array([st.gamma[k]]),
-                                            velocity=np.array([st.gamma_dot[k]]), effort=np.zeros(0))
+        other = [9.0] * (len(joints) - 1)
+        m = T["sensor_msgs/msg/JointState"](header=_header(t), name=list(joints), position=np.array(other + [st.gamma[k]]),
+                                            velocity=np.array(other + [st.gamma_dot[k]]), effort=np.zeros(0))
         msgs.append(("joint_states", int(t) + 500_000, m))
     tp = np.arange(T0, T0 + int(t_end * 1e9), 10_000_000, dtype=np.int64)
     if stale is not None:
@@ -80,10 +84,11 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     sp = tl.state(tp)
     if stale is not None:
         k = int(np.searchsorted(tp, t_stale))
-        y = segs[0].response.evaluate(np.array([(t_stale - T0) * 1e-9]))
-        sp.gamma[k] = y[0, 0]
-        sp.eta[:, k] = y[3:3 + model.n_modes, 0]
-        sp.eta_dot[:, k] = y[3 + model.n_modes:, 0]
+        resp = segs[0].response
+        y = resp.evaluate(np.array([(t_stale - T0) * 1e-9]))
+        sp.gamma[k] = y[ROW_GAMMA, 0]
+        sp.eta[:, k] = y[resp.eta_rows, 0]
+        sp.eta_dot[:, k] = y[resp.eta_dot_rows, 0]
     w = elastic_displacement(model.shapes, sp.eta)
     xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103")
     fields = [T["sensor_msgs/msg/PointField"](name=c, offset=4 * i, datatype=7, count=1) for i, c in enumerate("xyzw")]
@@ -160,6 +165,23 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
     assert a.recording.counts[f"{ns}/wing/points"] == tp.size
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
+
+
+def test_the_flap_joint_is_found_by_its_configured_name(tmp_path, small_wing):
+    """joint_states with two joints: γ is the entry named like servo_node's joint_name (efw analyze
+    --joint-name), never the other joint; with the default name ("flap") absent nothing is taken."""
+    wing, model, cache = small_wing
+    bag = tmp_path / "bag"
+    tl, _, _ = write_bag(bag, model, joints=("elbow", "wing_flap"))
+    assert read_bag(bag).gamma.size == 0
+    rec = read_bag(bag, joint_name="wing_flap")
+    assert rec.gamma.size == 400 and np.array_equal(rec.gamma, tl.state(np.clip(rec.joint_t_ns, T0, None)).gamma)
+    out = tmp_path / "out"
+    r = efw("analyze", str(bag), "--out", str(out), "--config", str(wing), "--cache-dir", str(cache), "--no-gif",
+            "--joint-name", "wing_flap")
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"γ \(joint_states\): (\S+) rad", (out / "report.md").read_text())
+    assert m and float(m.group(1)) < 1e-12
 
 
 def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):

@@ -4,6 +4,7 @@ from __future__ import annotations
 from ..analysis.bag import read_bag
 from ..analysis.report import analyze
 from ..core.model_sources import wing_modal_model
+from ..interfaces.wire import FLAP_JOINT
 
 HELP = "analyse a recorded run (rosbag2 bag, mcap or sqlite3): figures, GIF, report.md, re-evaluation"
 
@@ -19,11 +20,13 @@ def add_arguments(p) -> None:
     p.add_argument("--damping", type=float, nargs="+", default=[0.07],
                    help="the wing node's modal_damping: one value or one per mode (default 0.07)")
     p.add_argument("--cache-dir", default="", help="modal-solve cache (default $EFW_CACHE_DIR or ~/.cache/efw_ros)")
+    p.add_argument("--joint-name", default=FLAP_JOINT,
+                   help=f"servo_node's joint_name: the joint_states entry that is the flap angle (default {FLAP_JOINT})")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
 
 
 def run(args) -> int:
-    rec = read_bag(args.bag)
+    rec = read_bag(args.bag, joint_name=args.joint_name)
     n_modes = args.n_modes
     if n_modes is None:
         n_modes = int(rec.eta.shape[1]) if rec.eta.size else 10

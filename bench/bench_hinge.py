@@ -1,4 +1,4 @@
-"""Per-call cost of the hinge loads (efw_ros.hinge), 10 modes of the paper's wing.
+"""Per-call cost of the hinge loads (efw_ros.core.hinge), 10 modes of the paper's wing.
 
 1. One instant, the node's path: HingeLoads.wrench(γ, γ̇, γ̈, η, η̇) (6 components in
    wing_hinge) and HingeLoads.moment (M_h alone), with η, η̇ as a Timeline.state returns them.
@@ -19,11 +19,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from efw_ros.hinge import HingeLoads, sine_sizing  # noqa: E402
-from efw_ros.modal_model import modal_model_for  # noqa: E402
-from efw_ros.scenario import load_scenario  # noqa: E402
-from efw_ros.servo import Servo  # noqa: E402
-from efw_ros.wing_config import installed_config, load_wing_config  # noqa: E402
+from efw_ros.core.hinge import HingeLoads, sine_sizing  # noqa: E402
+from efw_ros.core.model_sources import modal_model_for  # noqa: E402
+from efw_ros.core.resources import installed_config  # noqa: E402
+from efw_ros.core.scenario import load_scenario  # noqa: E402
+from efw_ros.core.servo import Servo  # noqa: E402
+from efw_ros.core.wing_config import load_wing_config  # noqa: E402
 
 
 def per_call_us(fn, number):

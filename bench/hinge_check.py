@@ -1,13 +1,13 @@
 """The hinge loads on the paper's wing and scenario: the figures of docs/dynamics.md §9.
 
 1. The modal hinge wrench (10 modes, closed form) against the full-order FE transient
-   (efw_ros.hinge_verification): the paper's mesh with Rayleigh damping and undamped, the 10 x 6
+   (efw_ros.core.hinge_verification): the paper's mesh with Rayleigh damping and undamped, the 10 x 6
    mesh with the model's modal damping; with --full also the paper's mesh with the model's modal
    damping (dense damping matrix: ~1.5 min).
 2. The rigid limit: E and G x 1e6.
 3. Servo sizing for the paper's servo: the steady-sine table.
 4. docs/figures/hinge_moment.png: M_h(t) against I_xx γ̈ over the paper scenario, and the key
-   numbers of that run (efw_ros.hinge.hinge_numbers).
+   numbers of that run (efw_ros.core.hinge.hinge_numbers).
 
 Run: .venv/bin/python bench/hinge_check.py [--full] [--figure PATH]
 """
@@ -23,12 +23,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros.fem import solve_modes  # noqa: E402
-from efw_ros.hinge import HingeLoads, hinge_numbers, sine_sizing  # noqa: E402
-from efw_ros.hinge_figures import plot_hinge_moment  # noqa: E402
-from efw_ros.hinge_verification import ROWS, full_order_hinge_check  # noqa: E402
-from efw_ros.scenario import load_scenario  # noqa: E402
-from efw_ros.wing_config import Material, Mesh, installed_config, load_wing_config  # noqa: E402
+from efw_ros.analysis.hinge_figures import plot_hinge_moment  # noqa: E402
+from efw_ros.core.fem import solve_modes  # noqa: E402
+from efw_ros.core.hinge import HingeLoads, hinge_numbers, sine_sizing  # noqa: E402
+from efw_ros.core.hinge_verification import ROWS, full_order_hinge_check  # noqa: E402
+from efw_ros.core.resources import installed_config  # noqa: E402
+from efw_ros.core.scenario import load_scenario  # noqa: E402
+from efw_ros.core.wing_config import Material, Mesh, load_wing_config  # noqa: E402
 
 
 def fe_checks(cfg, full):
@@ -65,7 +66,8 @@ def sizing(model):
     amp_deg, freq = np.array([10.0, 20.0, 30.0]), np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
     sz = sine_sizing(model, load_scenario(installed_config("scenario_paper.yaml")).servo, np.radians(amp_deg), freq)
     print("3. steady sine through the paper's servo (ζ_c 0.5, ω_c 6 rad/s), 10 modes ζ 0.07:")
-    print("   | A [deg] | f [Hz] | γ amplitude [rad] | peak |M_h| [N·m] | rigid I_xx|γ̈| [N·m] | ratio | peak |M_h γ̇| [W] | rigid [W] | mean power [W] |")
+    print("   | A [deg] | f [Hz] | γ amplitude [rad] | peak |M_h| [N·m] | rigid I_xx|γ̈| [N·m] | ratio "
+          "| peak |M_h γ̇| [W] | rigid [W] | mean power [W] |")
     print("   |---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for i, a in enumerate(amp_deg):
         for j, f in enumerate(freq):

@@ -4,6 +4,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,13 +12,17 @@ import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from efw_ros import bag_analysis as ba
-from efw_ros.kinematics import deformed_positions, elastic_displacement
-from efw_ros.modal_model import modal_model_for
-from efw_ros.ros_messages import SEGMENT_LABEL, segment_values
-from efw_ros.scenario import Scenario
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.wing_config import load_wing_config
+from efw_ros.analysis.bag import read_bag
+from efw_ros.analysis.figures import MAX_GIF_FRAMES
+from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
+from efw_ros.analysis.report import analyze
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement
+from efw_ros.core.model_sources import modal_model_for
+from efw_ros.core.response import ROW_GAMMA
+from efw_ros.core.scenario import Scenario
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.wing_config import load_wing_config
+from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -30,7 +35,7 @@ SCENARIO = Scenario(Servo(0.5, 6.0), 0.0, ((0.0, FlapCommand.sine(math.radians(2
 def small_wing(tmp_path_factory):
     """A 6 x 4 element wing with 4 modes (35 nodes): quick to solve."""
     d = tmp_path_factory.mktemp("wing")
-    cfg = yaml.safe_load(open(ba.Path(__file__).resolve().parents[1] / "config" / "rrs_wing.yaml"))
+    cfg = yaml.safe_load(open(Path(__file__).resolve().parents[1] / "config" / "rrs_wing.yaml"))
     cfg["mesh"] = {"span_elements": 6, "chord_elements": 4}
     cfg["modes"] = {"count": 4, "damping": 0.07}
     path = d / "small_wing.yaml"
@@ -47,11 +52,13 @@ def _header(t_ns, frame=""):
     return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
 
 
-def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None):
+def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None,
+              joints=("flap",)):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
     ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
-    sine segment continued (what the wing node does before the new segment reaches it)."""
+    sine segment continued (what the wing node does before the new segment reaches it).
+    ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -66,8 +73,9 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     tj = np.arange(T0 - 400_000_000, T0 + int(t_end * 1e9), 5_000_000, dtype=np.int64)
     st = tl.state(np.clip(tj, T0, None))
     for k, t in enumerate(tj):
-        m = T["sensor_msgs/msg/JointState"](header=_header(t), name=["flap"], position=np.array([st.gamma[k]]),
-                                            velocity=np.array([st.gamma_dot[k]]), effort=np.zeros(0))
+        other = [9.0] * (len(joints) - 1)
+        m = T["sensor_msgs/msg/JointState"](header=_header(t), name=list(joints), position=np.array(other + [st.gamma[k]]),
+                                            velocity=np.array(other + [st.gamma_dot[k]]), effort=np.zeros(0))
         msgs.append(("joint_states", int(t) + 500_000, m))
     tp = np.arange(T0, T0 + int(t_end * 1e9), 10_000_000, dtype=np.int64)
     if stale is not None:
@@ -76,10 +84,11 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     sp = tl.state(tp)
     if stale is not None:
         k = int(np.searchsorted(tp, t_stale))
-        y = segs[0].response.evaluate(np.array([(t_stale - T0) * 1e-9]))
-        sp.gamma[k] = y[0, 0]
-        sp.eta[:, k] = y[3:3 + model.n_modes, 0]
-        sp.eta_dot[:, k] = y[3 + model.n_modes:, 0]
+        resp = segs[0].response
+        y = resp.evaluate(np.array([(t_stale - T0) * 1e-9]))
+        sp.gamma[k] = y[ROW_GAMMA, 0]
+        sp.eta[:, k] = y[resp.eta_rows, 0]
+        sp.eta_dot[:, k] = y[resp.eta_dot_rows, 0]
     w = elastic_displacement(model.shapes, sp.eta)
     xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103")
     fields = [T["sensor_msgs/msg/PointField"](name=c, offset=4 * i, datatype=7, count=1) for i, c in enumerate("xyzw")]
@@ -137,7 +146,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     if gif:
         from PIL import Image
         with Image.open(out / "demo_wing.gif") as im:
-            assert im.n_frames == ba.MAX_GIF_FRAMES
+            assert im.n_frames == MAX_GIF_FRAMES
     rep = (out / "report.md").read_text()
     # the key numbers, computed here straight from the core timeline at the same instants
     k, j = np.unravel_index(np.argmax(np.abs(w)), w.shape)
@@ -149,7 +158,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     m = re.search(r"TE tip ([-+]\d+\.\d+) mm, largest", rep)
     assert float(m.group(1)) == pytest.approx(1e3 * w[-1, 34], abs=1.5e-3)
     # re-evaluation: γ exact, points to float32 rounding
-    a = ba.analyze(bag, tmp_path / "out2", model, gif=False)
+    a = analyze(bag, tmp_path / "out2", model, gif=False)
     assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
     assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
     assert a.reevaluation.resynchronised == 0
@@ -158,12 +167,29 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
 
 
+def test_the_flap_joint_is_found_by_its_configured_name(tmp_path, small_wing):
+    """joint_states with two joints: γ is the entry named like servo_node's joint_name (efw analyze
+    --joint-name), never the other joint; with the default name ("flap") absent nothing is taken."""
+    wing, model, cache = small_wing
+    bag = tmp_path / "bag"
+    tl, _, _ = write_bag(bag, model, joints=("elbow", "wing_flap"))
+    assert read_bag(bag).gamma.size == 0
+    rec = read_bag(bag, joint_name="wing_flap")
+    assert rec.gamma.size == 400 and np.array_equal(rec.gamma, tl.state(np.clip(rec.joint_t_ns, T0, None)).gamma)
+    out = tmp_path / "out"
+    r = efw("analyze", str(bag), "--out", str(out), "--config", str(wing), "--cache-dir", str(cache), "--no-gif",
+            "--joint-name", "wing_flap")
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"γ \(joint_states\): (\S+) rad", (out / "report.md").read_text())
+    assert m and float(m.group(1)) < 1e-12
+
+
 def test_reevaluation_finds_a_wrong_point(tmp_path, small_wing):
     """One z value off by 1 mm in one cloud: the re-evaluation reports 1 mm."""
     _, model, _ = small_wing
     bag = tmp_path / "bag"
     write_bag(bag, model, perturb=50)
-    r = ba.reevaluate(ba.read_bag(bag), model)
+    r = reevaluate(read_bag(bag), model)
     assert r.points_xyz == pytest.approx(1e-3, rel=1e-3)
     assert r.gamma < 1e-12
     assert r.n_unexplained == 1 and r.n_extrapolated == 0
@@ -178,10 +204,10 @@ def test_a_cloud_ahead_of_its_segment_is_recognised(tmp_path, small_wing, after_
     _, model, _ = small_wing
     bag = tmp_path / "bag"
     write_bag(bag, model, stale=after_s)
-    r = ba.reevaluate(ba.read_bag(bag), model)
+    r = reevaluate(read_bag(bag), model)
     assert r.points_w > 1e-7                         # the stale cloud differs from the final history
     if after_s < 1e-3:
-        assert r.points_xyz < ba.POINT_TOL           # ... in w only
+        assert r.points_xyz < POINT_TOL           # ... in w only
     assert r.n_extrapolated == 1 and r.n_extrapolated_eta == 1 and r.n_unexplained == 0
     assert r.points_xyz_settled < 1e-7 and r.points_w_settled < 1e-8 and r.eta_rel_settled < 1e-10
 

@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 from scipy.integrate import solve_ivp
 
-from efw_ros.cli import main
+from efw_ros.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 F_HZ, GIM, ZETA, I_XX = np.array([2.56, 6.81]), np.array([0.1837, -0.0334]), 0.07, 0.035294

@@ -1,4 +1,4 @@
-"""Mode-count convergence (efw_ros.convergence) against an independent integration (solve_ivp) of
+"""Mode-count convergence (efw_ros.paper.convergence) against an independent integration (solve_ivp) of
 the servo + the first three FEM modes over the paper's scenario."""
 import math
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.convergence import mode_convergence, plot_mode_convergence
-from efw_ros.errors import InputError
-from efw_ros.modal_model import modal_model_for
-from efw_ros.wing_config import load_wing_config
+from efw_ros.core.errors import InputError
+from efw_ros.core.model_sources import modal_model_for
+from efw_ros.core.wing_config import load_wing_config
+from efw_ros.paper.convergence import mode_convergence, plot_mode_convergence
 
 ZC, WC, GMAX, WF, TG, GG = 0.5, 6.0, math.radians(30), 2 * math.pi, 4.2, math.radians(5)
 

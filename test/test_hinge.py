@@ -1,4 +1,4 @@
-"""Hinge loads (efw_ros.hinge, docs/dynamics.md §9): the modal constants against analytic masses and
+"""Hinge loads (efw_ros.core.hinge, docs/dynamics.md §9): the modal constants against analytic masses and
 CalculiX, the wrench against the momentum rate of the published point cloud and against the
 full-order FE transient, the rigid limit, the steady-sine sizing against long DOP853 transients,
 and the time-series numbers."""
@@ -10,16 +10,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros import calculix
-from efw_ros.errors import InputError
-from efw_ros.fem import solve_modes
-from efw_ros.hinge import COMPONENTS, HingeLoads, hinge_numbers, hinge_power, sine_sizing
-from efw_ros.hinge_verification import ROWS, full_order_hinge_check
-from efw_ros.kinematics import deformed_wing
-from efw_ros.modal_model import ModalModel, load_modal_model, modal_model_for
-from efw_ros.scenario import load_scenario
-from efw_ros.servo import Servo
-from efw_ros.wing_config import Material, Mesh, load_wing_config
+from efw_ros.core import calculix, calculix_results
+from efw_ros.core.errors import InputError
+from efw_ros.core.fem import solve_modes
+from efw_ros.core.hinge import COMPONENTS, HingeLoads, hinge_numbers, hinge_power, sine_sizing
+from efw_ros.core.hinge_verification import ROWS, full_order_hinge_check
+from efw_ros.core.kinematics import deformed_wing
+from efw_ros.core.modal_model import ModalModel
+from efw_ros.core.model_sources import load_modal_model, modal_model_for
+from efw_ros.core.scenario import load_scenario
+from efw_ros.core.servo import Servo
+from efw_ros.core.wing_config import Material, Mesh, load_wing_config
 
 ROOT = Path(__file__).resolve().parents[1]
 C, L, T, RHO, R_ROD = 0.300, 0.500, 0.001, 2710.0, 0.002      # the paper's wing (Section 5.3)
@@ -44,7 +45,7 @@ def model(cfg):
 @pytest.fixture(scope="module")
 def ccx_model(cfg, tmp_path_factory):
     deck = calculix.write_frequency_deck(cfg, tmp_path_factory.mktemp("ccx_hinge") / "rrs.inp", n_modes=10)
-    return calculix.read_frequency_result(calculix.run_ccx(deck)).truncated(10)
+    return calculix_results.read_frequency_result(calculix.run_ccx(deck)).truncated(10)
 
 
 # -- the modal constants ------------------------------------------------------------------------------
@@ -324,7 +325,7 @@ def test_hinge_numbers_of_known_signals():
 def test_core_imports_no_ros_and_no_matplotlib():
     import subprocess
     import sys
-    code = ("import sys, efw_ros.hinge, efw_ros.hinge_verification; "
+    code = ("import sys, efw_ros.core.hinge, efw_ros.core.hinge_verification; "
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'matplotlib')]; print(bad)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
@@ -333,7 +334,7 @@ def test_core_imports_no_ros_and_no_matplotlib():
 def test_hinge_moment_figure(model, scenario, tmp_path):
     from PIL import Image
 
-    from efw_ros.hinge_figures import plot_hinge_moment
+    from efw_ros.analysis.hinge_figures import plot_hinge_moment
     tl = scenario.timeline(model)
     st = tl.state(np.arange(0, 10_001, dtype=np.int64) * 1_000_000)
     loads = HingeLoads.from_model(model.with_damping(0.07))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from efw_ros.errors import InputError
-from efw_ros.modal_model import ModalModel
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.timeline import State, Timeline
+from efw_ros.core.errors import InputError
+from efw_ros.core.modal_model import ModalModel
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import State, Timeline
 
 F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
 GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
@@ -91,7 +91,7 @@ def test_paper_scenario_vs_extended_precision_matrix_exponential():
     two_pi = 2 * LD("3.14159265358979323846264338327950288")
     wc, zc = LD(6.0), LD(0.5)
     for r in range(10):
-        def system(sine):
+        def system(sine, r=r):
             # states: c, s, k (γ_in = c + s), γ, γ̇, η_r, η̇_r
             A = np.zeros((7, 7), dtype=LD)
             if sine:
@@ -397,7 +397,7 @@ def _servo_segments():
 def test_follower_chains_published_segments_vs_integration():
     """SegmentFollower (wing_node and the bag replay): all segments → the full history; the
     middle one missing → the third re-synchronises γ, γ̇ and η carries over (vs integration)."""
-    from efw_ros.timeline import NOT_AT_REST, RESYNCHRONISED, STARTED, SegmentFollower
+    from efw_ros.core.timeline import NOT_AT_REST, RESYNCHRONISED, STARTED, SegmentFollower
     segs = _servo_segments()
     fol = SegmentFollower(OMEGA, 0.07, GIM)
     # a sine's first segment from γ = γ̇ = 0: the servo may have moved before, so η there is unknown
@@ -438,7 +438,7 @@ def test_follower_chains_published_segments_vs_integration():
 
 
 def test_follower_clock_jump_back_truncates_or_restarts():
-    from efw_ros.timeline import RESTARTED, TRUNCATED, SegmentFollower
+    from efw_ros.core.timeline import RESTARTED, TRUNCATED, SegmentFollower
     segs = _servo_segments()
     fol = SegmentFollower(OMEGA, 0.07, GIM)
     for s in segs:
@@ -463,3 +463,28 @@ def test_input_angle_of_the_last_command():
     tl.command(1_000_000_000, FlapCommand.sine(0.3, 2.0, offset=0.2, phase=0.5))
     assert tl.input_angle(1_100_000_000) == pytest.approx(0.2 + 0.3 * math.sin(2 * math.pi * 0.2 + 0.5), abs=1e-15)
     assert tl.input_angle(0) == pytest.approx(0.2 + 0.3 * math.sin(0.5), abs=1e-15)
+
+
+def test_clock_jumped_back_keeps_the_history_or_restarts_at_rest():
+    """What both nodes do when their clock goes back (Timeline.clock_jumped_back): inside the kept
+    history the state at the new time is the history's (the later segments dropped); before it
+    the timeline restarts at rest holding the last command's input angle at the last time,
+    0.3 sin(2π·1·0.25) = 0.3 rad here, with the modes at rest."""
+    from efw_ros.core.timeline import RESTARTED, TRUNCATED
+    sine = FlapCommand.sine(0.3, 1.0)
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM, t0_ns=1_000_000_000, initial_command=HOLD)
+    tl.command(2_000_000_000, sine)
+    tl.command(3_000_000_000, HOLD)
+    at = np.array([2_400_000_000, 2_900_000_000])
+    before = tl.state(at)
+    assert tl.clock_jumped_back(2_500_000_000, 3_600_000_000) == TRUNCATED
+    assert [s.t0_ns for s in tl.segments] == [1_000_000_000, 2_000_000_000]
+    after = tl.state(at)
+    assert np.array_equal(after.gamma, before.gamma) and np.array_equal(after.eta, before.eta)
+    assert tl.clock_jumped_back(500_000_000, 2_250_000_000) == RESTARTED
+    assert tl.start_ns == 500_000_000 and len(tl.segments) == 1
+    st = tl.state(500_000_000)
+    assert st.gamma == pytest.approx(0.3, abs=1e-15) and st.gamma_dot == 0.0
+    assert np.all(st.eta == 0.0) and np.all(st.eta_dot == 0.0)
+    assert tl.last.command.is_constant and tl.last.servo == SERVO
+    assert tl.state(1_500_000_000).gamma == pytest.approx(0.3, abs=1e-12)   # holds there at rest

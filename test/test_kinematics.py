@@ -105,3 +105,63 @@ def test_deformed_wing_by_hand():
     g = 0.3
     np.testing.assert_allclose(xyz[0], [-0.1, -0.4 * math.cos(g) - 0.015 * math.sin(g),
                                         -0.4 * math.sin(g) + 0.015 * math.cos(g)], atol=1e-15)
+
+
+# -- two wings: the left is the mirror image y → −y -------------------------------------------------
+def test_left_wing_positive_angle_is_the_downstroke_along_plus_y():
+    """The left tip lies along +y of REP 103 and goes down for γ > 0, like the right one; w up
+    lifts it at γ = 0; written out by hand."""
+    tip = np.array([[0.1, 0.5]])
+    g = math.radians(30)
+    r = deformed_positions(tip, [0.0], g, side="left")[0]
+    assert r == pytest.approx([-0.1, 0.5 * math.cos(g), -0.25], abs=1e-15)
+    assert deformed_positions(tip, [0.01], 0.0, side="left")[0] == pytest.approx([-0.1, 0.5, 0.01], abs=1e-15)
+    # the paper's ICS (y right, z down): the left wing along −y, its tip down (+z) for γ > 0
+    p = deformed_positions(tip, [0.0], g, frame="paper", side="left")[0]
+    assert p == pytest.approx([-0.1, -0.5 * math.cos(g), 0.25], abs=1e-15)
+
+
+def test_left_wing_is_the_mirror_of_the_right_point_by_point():
+    rng = np.random.default_rng(11)
+    nodes = np.column_stack([rng.uniform(0, 0.3, 25), rng.uniform(0, 0.5, 25)])
+    w = rng.normal(0, 0.02, (3, 25))
+    g = np.array([-0.6, 0.2, 1.1])
+    for frame in ("rep103", "paper"):
+        right = deformed_positions(nodes, w, g, frame=frame)
+        left = deformed_positions(nodes, w, g, frame=frame, side="left")
+        assert np.array_equal(left, right * np.array([1.0, -1.0, 1.0]))
+    with pytest.raises(InputError) as exc:
+        deformed_positions(nodes, w[0], 0.0, side="centre")
+    assert exc.value.field == "side"
+
+
+def test_wrench_mirror_flips_the_vector_y_and_the_pseudovector_x_z():
+    from efw_ros.core.kinematics import wrench_mirror
+    assert list(wrench_mirror("right")) == [1, 1, 1, 1, 1, 1]
+    # a mirror M = diag(1, −1, 1) maps a force f to M f and a moment r × f to det(M) M (r × f)
+    rng = np.random.default_rng(2)
+    r, f = rng.normal(size=3), rng.normal(size=3)
+    m = np.diag([1.0, -1.0, 1.0])
+    mirrored = np.concatenate([m @ f, np.cross(m @ r, m @ f)])
+    np.testing.assert_allclose(mirrored, np.concatenate([f, np.cross(r, f)]) * wrench_mirror("left"), atol=1e-15)
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_prepared_kinematics_equals_deformed_wing(side):
+    """WingKinematics (the node's per-sample path) gives the float32 cloud of deformed_wing, bit for
+    bit, and w in float64; successive updates do not leak into each other."""
+    from efw_ros.core.kinematics import WingKinematics, deformed_wing
+    rng = np.random.default_rng(4)
+    nodes = np.column_stack([rng.uniform(0, 0.3, 40), rng.uniform(0, 0.5, 40)])
+    shapes = rng.normal(0, 1.0, (5, 40))
+    kin = WingKinematics(nodes, shapes, side)
+    for g in (0.0, 0.4, -1.2, 2.9):
+        eta = rng.normal(0, 0.01, 5)
+        cloud = kin.update(eta, g)
+        xyz, w = deformed_wing(nodes, shapes, eta, g, side=side)
+        ref = np.column_stack([xyz, w]).astype("<f4")
+        assert cloud.dtype == np.dtype("<f4") and cloud.shape == (40, 4)
+        assert np.array_equal(cloud, ref)
+        assert np.array_equal(kin.w, w)
+    with pytest.raises(InputError):
+        WingKinematics(nodes, shapes[:, :10])

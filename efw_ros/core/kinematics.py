@@ -11,6 +11,13 @@ z^I down)::
 (The printed Eq. 61–62 put z^E = Σ η_rφ_r in the z^R slot; with w measured up, as Eq. 15 needs,
 the body-frame component is −w: see docs/dynamics.md.) The ROS REP 103 frame (x forward, y left,
 z up) is the inertial frame turned 180° about x: (x^I, −y^I, −z^I).
+
+Two wings (``side``): the model is a right wing (along −y of REP 103, +y of the ICS). The left
+wing is its mirror image in the body's plane of symmetry, y → −y (in either frame), so it lies
+along +y of REP 103, and a positive γ is the downstroke for both wings. The mirror lives here
+only: the cloud, the mesh and the hinge wrench all follow it (``side_sign``, ``wrench_mirror``).
+A mirror maps a force (a vector) to (F_x, −F_y, F_z) and a moment (a pseudovector, det = −1) to
+(−M_x, M_y, −M_z).
 """
 from __future__ import annotations
 
@@ -19,6 +26,29 @@ import numpy as np
 from .errors import InputError
 
 FRAMES = ("rep103", "paper")
+#: the right wing is the model's; the left is its mirror image y → −y
+SIDES = ("right", "left")
+
+
+def require_side(side: str) -> str:
+    """``side`` if it is 'right' or 'left', else InputError('side')."""
+    if side not in SIDES:
+        raise InputError("side", f"expected 'right' or 'left', got {side!r}")
+    return side
+
+
+def side_sign(side: str) -> float:
+    """The factor of y of ``side``'s wing: +1 for the right wing (the model's), −1 for the left."""
+    return 1.0 if require_side(side) == "right" else -1.0
+
+
+def wrench_mirror(side: str) -> np.ndarray:
+    """Factors of [F_x, F_y, F_z, M_x, M_y, M_z] (``hinge.HingeLoads.wrench``) for ``side``: ones
+    for the right wing; for the left, the mirror y → −y: force (F_x, −F_y, F_z), moment (a
+    pseudovector) (−M_x, M_y, −M_z). M_x of the left wing is −M_h: its positive γ (the
+    downstroke) turns it about −x."""
+    s = side_sign(side)
+    return np.array([1.0, s, 1.0, s, 1.0, s])
 
 
 def elastic_displacement(shapes, eta) -> np.ndarray:
@@ -33,11 +63,12 @@ def elastic_displacement(shapes, eta) -> np.ndarray:
     return eta @ shapes if eta.ndim == 1 else eta.T @ shapes
 
 
-def deformed_positions(nodes, w, gamma, frame: str = "rep103") -> np.ndarray:
+def deformed_positions(nodes, w, gamma, frame: str = "rep103", side: str = "right") -> np.ndarray:
     """Inertial positions (Eq. 62) of the wing nodes with out-of-plane displacement ``w`` at flap
     angle ``gamma`` [rad]. ``nodes`` (n_nodes, 2) = (x aft, y span) or (n_nodes, 3) with z up;
     ``w`` (..., n_nodes); ``gamma`` scalar or (...). Returns (..., n_nodes, 3) in ``frame``:
-    "rep103" (x forward, y left, z up) or "paper" (the ICS: x forward, y right, z down)."""
+    "rep103" (x forward, y left, z up) or "paper" (the ICS: x forward, y right, z down), of the
+    ``side`` wing ('left': the mirror image y → −y)."""
     nodes = np.asarray(nodes, dtype=float)
     if nodes.ndim != 2 or nodes.shape[1] not in (2, 3):
         raise InputError("nodes", f"expected shape (n_nodes, 2) or (n_nodes, 3), got {nodes.shape}")
@@ -46,6 +77,7 @@ def deformed_positions(nodes, w, gamma, frame: str = "rep103") -> np.ndarray:
         raise InputError("w", f"expected shape (..., {nodes.shape[0]}), got {w.shape}")
     if frame not in FRAMES:
         raise InputError("frame", f"expected one of {FRAMES}, got {frame!r}")
+    left = side_sign(side) < 0
     g = np.asarray(gamma, dtype=float)
     try:
         lead = np.broadcast_shapes(w.shape[:-1], g.shape)
@@ -63,12 +95,64 @@ def deformed_positions(nodes, w, gamma, frame: str = "rep103") -> np.ndarray:
     else:
         out[..., 1] = -(y * c + h * s)
         out[..., 2] = h * c - y * s
+    if left:
+        out[..., 1] *= -1.0
     return out
 
 
-def deformed_wing(nodes, shapes, eta, gamma, frame: str = "rep103"):
-    """(positions (..., n_nodes, 3), z_E (..., n_nodes)) of the wing at modal state ``eta``
-    ((n_modes,) or (n_modes, n_t)) and flap angle ``gamma``: Eq. 61 then Eq. 62 — what
+def deformed_wing(nodes, shapes, eta, gamma, frame: str = "rep103", side: str = "right"):
+    """(positions (..., n_nodes, 3), z_E (..., n_nodes)) of the ``side`` wing at modal state
+    ``eta`` ((n_modes,) or (n_modes, n_t)) and flap angle ``gamma``: Eq. 61 then Eq. 62 — what
     wing_node publishes and the bag analysis re-evaluates."""
     w = elastic_displacement(shapes, eta)
-    return deformed_positions(nodes, w, gamma, frame=frame), w
+    return deformed_positions(nodes, w, gamma, frame=frame, side=side), w
+
+
+class WingKinematics:
+    """``deformed_wing`` (REP 103) prepared for one wing and evaluated once per published sample:
+    the same arithmetic into preallocated buffers, without the checks and temporaries.
+
+    ``update(eta, gamma)`` fills ``cloud``, a (n_nodes, 4) little-endian float32 array of
+    x, y, z, w (the ``wing/points`` layout; x = −x_aft is set once), and ``w`` (float64, z_E of
+    Eq. 61), and returns ``cloud``. The arrays are overwritten by the next update."""
+
+    def __init__(self, nodes, shapes, side: str = "right"):
+        nodes = np.asarray(nodes, dtype=float)
+        shapes = np.asarray(shapes, dtype=float)
+        if nodes.ndim != 2 or nodes.shape[1] != 2:
+            raise InputError("nodes", f"expected shape (n_nodes, 2), got {nodes.shape}")
+        if shapes.ndim != 2 or shapes.shape[1] != nodes.shape[0]:
+            raise InputError("shapes", f"expected shape (n_modes, {nodes.shape[0]}), got {shapes.shape}")
+        n = nodes.shape[0]
+        self.side = require_side(side)
+        self._right = side == "right"
+        self._shapes = np.ascontiguousarray(shapes)
+        self._y = np.ascontiguousarray(nodes[:, 1])
+        self.cloud = np.zeros((n, 4), dtype="<f4")
+        self.cloud[:, 0] = -nodes[:, 0]
+        self.w = np.zeros(n)
+        self._a = np.empty(n)
+        self._b = np.empty(n)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self._y.shape[0])
+
+    def update(self, eta, gamma: float) -> np.ndarray:
+        """x, y, z, w of the nodes at modal state ``eta`` (n_modes,) and flap angle ``gamma``."""
+        w, a, b, y, cloud = self.w, self._a, self._b, self._y, self.cloud
+        np.dot(eta, self._shapes, out=w)                       # Eq. 61
+        c = np.cos(gamma)
+        s = np.sin(gamma)
+        np.multiply(y, c, out=a)                               # Eq. 62, as deformed_positions
+        np.multiply(w, s, out=b)
+        np.add(a, b, out=a)                                    # y cos γ + w sin γ
+        if self._right:
+            np.negative(a, out=cloud[:, 1])
+        else:
+            cloud[:, 1] = a
+        np.multiply(w, c, out=a)
+        np.multiply(y, s, out=b)
+        np.subtract(a, b, out=cloud[:, 2])                     # w cos γ − y sin γ
+        cloud[:, 3] = w
+        return cloud

@@ -113,3 +113,28 @@ def test_sample_grid_keeps_the_nominal_stamps():
     assert g.due(1_000 + 125_000_000) == [110_001_000, 115_001_000, 120_001_000, 125_001_000]
     g.restart(7)                                              # after a jump back
     assert g.due(50) == [7] and g.due(5_000_007) == [5_000_007]
+
+
+def test_wrench_marker_and_diagnostics_messages_by_hand():
+    from efw_ros.ros.messages import diagnostic_array, triangle_marker, wrench_stamped
+    w = wrench_stamped(T0, "left_wing_hinge", [1.0, -2.0, 3.0, 0.5, -0.25, 0.125])
+    assert (w.header.frame_id, stamp_ns(w.header.stamp)) == ("left_wing_hinge", T0)
+    assert (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z) == (1.0, -2.0, 3.0)
+    assert (w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) == (0.5, -0.25, 0.125)
+    with pytest.raises(InputError, match="wrench"):
+        wrench_stamped(T0, "f", [1.0, 2.0])
+    v = np.arange(18, dtype=float).reshape(6, 3)
+    c = np.linspace(0, 1, 24, dtype=np.float32).reshape(6, 4)
+    m = triangle_marker(T0, "wing_hinge", v, c)
+    assert (m.type, m.action, m.ns, m.id) == (11, 0, "wing", 0)           # TRIANGLE_LIST, ADD
+    assert (m.pose.orientation.w, m.scale.x, m.scale.y, m.scale.z, m.color.a) == (1.0, 1.0, 1.0, 1.0, 1.0)
+    assert len(m.points) == 6 and (m.points[4].x, m.points[4].y, m.points[4].z) == (12.0, 13.0, 14.0)
+    assert (m.colors[5].r, m.colors[5].a) == (float(c[5, 0]), float(c[5, 3]))
+    assert m.lifetime.sec == 0 and m.lifetime.nanosec == 0 and not m.frame_locked
+    with pytest.raises(InputError, match="vertices"):
+        triangle_marker(T0, "f", v[:5], c[:5])                          # not whole triangles
+    d = diagnostic_array(T0, "/right_wing/wing_node: wing", "right_flap", 1, "γ̇²/ω₁² high", [("samples", 100)])
+    st = d.status[0]
+    assert (st.level, st.name, st.hardware_id, st.message) == (b"\x01", "/right_wing/wing_node: wing", "right_flap",
+                                                             "γ̇²/ω₁² high")
+    assert [(kv.key, kv.value) for kv in st.values] == [("samples", "100")] and stamp_ns(d.header.stamp) == T0

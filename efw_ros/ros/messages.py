@@ -6,6 +6,12 @@ they carry, and the decoders of received messages, are ``efw_ros.interfaces.wire
 - ``joint_state``: sensor_msgs/JointState with name, position, velocity, effort empty.
 - ``point_cloud``: sensor_msgs/PointCloud2 of the deformed wing (x, y, z, w float32 per node);
   ``data`` is the bytes of a float32 (n, 4) array.
+- ``wrench_stamped``: geometry_msgs/WrenchStamped of the six hinge-load components.
+- ``triangle_marker``: visualization_msgs/Marker TRIANGLE_LIST with per-vertex colours (``wing/mesh``).
+- ``diagnostic_array``: diagnostic_msgs/DiagnosticArray with one status (``/diagnostics``).
+
+These build each message the normal way, field by field. The nodes publish the messages of every
+sample from pre-serialised templates made from these (``efw_ros.ros.serialized``).
 """
 from __future__ import annotations
 
@@ -14,8 +20,11 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, WrenchStamped
 from sensor_msgs.msg import JointState, PointCloud2, PointField
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from visualization_msgs.msg import Marker
 
 from ..core.errors import InputError
 from ..core.scenario import NS_PER_S
@@ -82,4 +91,54 @@ def point_cloud(t_ns: int, frame_id: str, xyz, w):
     data.frombytes(memoryview(buf).cast("B"))   # one copy (buf.tobytes() would add a second)
     msg.data = data
     msg.is_dense = True
+    return msg
+
+
+# -- hinge wrench ------------------------------------------------------------------------------
+def wrench_stamped(t_ns: int, frame_id: str, wrench):
+    """geometry_msgs/WrenchStamped of ``wrench`` = [F_x, F_y, F_z, M_x, M_y, M_z] [N, N·m]
+    (``core.hinge.HingeLoads.wrench``: the hinge's wrench on the wing, about the hinge point)."""
+    v = [float(x) for x in np.asarray(wrench, dtype=np.float64).ravel()]
+    if len(v) != 6:
+        raise InputError("wrench", f"expected 6 components, got {len(v)}")
+    msg = WrenchStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, m.x, m.y, m.z = v
+    return msg
+
+
+# -- surface marker ----------------------------------------------------------------------------
+def triangle_marker(t_ns: int, frame_id: str, vertices, colors, ns: str = "wing", marker_id: int = 0):
+    """visualization_msgs/Marker TRIANGLE_LIST: ``vertices`` (3k, 3) [m] (three per triangle) and
+    per-vertex ``colors`` (3k, 4) RGBA in [0, 1]; identity pose, scale 1, opaque white
+    ``color`` (per-vertex colours take its place), never expires."""
+    v = np.asarray(vertices, dtype=np.float64)
+    c = np.asarray(colors, dtype=np.float32)
+    if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] % 3 or c.shape != (v.shape[0], 4):
+        raise InputError("vertices", f"expected vertices (3k, 3) and colors (3k, 4), got {v.shape} and {c.shape}")
+    msg = Marker()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = frame_id
+    msg.ns = ns
+    msg.id = int(marker_id)
+    msg.type = Marker.TRIANGLE_LIST
+    msg.action = Marker.ADD
+    msg.pose.orientation.w = 1.0
+    msg.scale.x = msg.scale.y = msg.scale.z = 1.0
+    msg.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
+    msg.points = [Point(x=x, y=y, z=z) for x, y, z in v.tolist()]
+    msg.colors = [ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in c.tolist()]
+    return msg
+
+
+# -- diagnostics -------------------------------------------------------------------------------
+def diagnostic_array(t_ns: int, name: str, hardware_id: str, level: int, message: str, values):
+    """diagnostic_msgs/DiagnosticArray with one DiagnosticStatus: ``level`` (0 OK, 1 WARN, 2 ERROR),
+    ``values`` a sequence of (key, value) shown as strings."""
+    status = DiagnosticStatus(level=bytes([int(level)]), name=name, message=message, hardware_id=hardware_id,
+                              values=[KeyValue(key=str(k), value=str(v)) for k, v in values])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = time_msg(t_ns)
     return msg

@@ -1,0 +1,217 @@
+"""What the nodes report on ``/diagnostics`` (docs/nodes.md "Diagnostics"), as plain values: the
+counts over each one-second period and in total (``WingHealth``, ``ServoHealth``) and the pure
+rules that turn them into a level and a message (``wing_level``, ``servo_level``). The nodes
+only feed the counts and publish the ``Report`` (``efw_ros.ros.messages.diagnostic_array``).
+
+Levels are DiagnosticStatus's: OK 0, WARN 1, ERROR 2.
+
+The linear model's validity, over the last period (thresholds ``ValidityLimits``):
+- γ̇²/ω₁²: the modal equation (Eq. 15) drops the centrifugal term −γ̇² w of the bending
+  acceleration (docs/dynamics.md §9.2). Projected on mode r it is −γ̇² η_r, a stiffness
+  ω_r² − γ̇² instead of ω_r², so the relative error of the quasi-static response is γ̇²/ω_r²,
+  largest for mode 1. WARN at 5 %: the paper's scenario (30°, 1 Hz) peaks at 3.8 % and passes;
+  a flapping 15 % faster in γ̇ warns.
+- |w|/span: the model is linear in the deflection. What it leaves out grows as (w/L)²: the tip's
+  in-plane foreshortening ½∫w'² dy ≈ (2/3)(w/L)² L for a bending-like shape, and the
+  quadratic hinge-moment terms γ̈∫w² dm + 2γ̇∫wẇ dm (0.7 % of the peak M_h at the paper
+  scenario's 12.5 %). WARN at 25 % of the span: there the foreshortening is ≈ 4 % of the span and
+  the quadratic moment terms ≈ 3 %, the same few percent as the centrifugal limit; the paper's
+  scenario (12.5 %) passes.
+Operation:
+- wing: WARN while no segment has arrived (nothing is published), when a segment was missed
+  (re-synchronised) in the period, or when more than 10 % of the period's samples were published
+  at least one period after their stamp (the node does not keep its rate: the grid catches up);
+  ERROR when samples could not be published at all (older than the kept history).
+- servo: WARN when a command was rejected in the period; ERROR when commands were lost
+  (command-queue overflow) or samples could not be published.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List, Tuple
+
+OK, WARN, ERROR = 0, 1, 2
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+
+
+@dataclass(frozen=True)
+class ValidityLimits:
+    """WARN thresholds of the wing's diagnostics (module docstring)."""
+
+    centrifugal: float = 0.05      # peak γ̇²/ω₁²
+    deflection: float = 0.25       # peak |w| / span
+    late_fraction: float = 0.10    # samples published ≥ one period after their stamp
+
+
+LIMITS = ValidityLimits()
+
+
+@dataclass(frozen=True)
+class Report:
+    """One DiagnosticStatus: level, message and key values (strings)."""
+
+    level: int
+    message: str
+    values: Tuple[Tuple[str, str], ...]
+
+
+def _worst(problems: List[Tuple[int, str]]) -> Tuple[int, str]:
+    if not problems:
+        return OK, "OK"
+    level = max(lv for lv, _ in problems)
+    return level, "; ".join(m for lv, m in sorted(problems, key=lambda p: -p[0]))
+
+
+def wing_level(*, started: bool, samples: int, late: int, unpublished: int, resynchronised: int,
+               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS) -> Tuple[int, str]:
+    """(level, message) of a wing over one period: ``samples`` published, ``late`` of them at
+    least a period after their stamp, ``unpublished`` not published, ``resynchronised`` segments
+    missed; ``centrifugal`` = peak γ̇²/ω₁², ``deflection`` = peak |w|/span."""
+    if not started:
+        return WARN, "waiting for the servo's segments: nothing published"
+    problems = []
+    if unpublished:
+        problems.append((ERROR, f"{unpublished} sample(s) not published (older than the kept history)"))
+    if centrifugal > limits.centrifugal:
+        problems.append((WARN, f"gamma_dot^2/omega_1^2 = {centrifugal:.3g} > {limits.centrifugal:g}: the neglected "
+                               "centrifugal stiffness change is no longer small"))
+    if deflection > limits.deflection:
+        problems.append((WARN, f"|w|/span = {deflection:.3g} > {limits.deflection:g}: beyond small deflections"))
+    if samples and late > limits.late_fraction * samples:
+        problems.append((WARN, f"{late} of {samples} samples published a period or more late"))
+    if resynchronised:
+        problems.append((WARN, f"{resynchronised} segment(s) missed (re-synchronised)"))
+    return _worst(problems)
+
+
+def servo_level(*, rejected: int, overflows: int, unpublished: int) -> Tuple[int, str]:
+    """(level, message) of a servo over one period."""
+    problems = []
+    if overflows:
+        problems.append((ERROR, f"{overflows} command(s) lost (command-queue overflow)"))
+    if unpublished:
+        problems.append((ERROR, f"{unpublished} sample(s) not published (older than the kept history)"))
+    if rejected:
+        problems.append((WARN, f"{rejected} command(s) rejected"))
+    return _worst(problems)
+
+
+def _ms(ns: float) -> str:
+    return f"{ns * 1e-6:.3f}"
+
+
+class WingHealth:
+    """wing_node's counts: ``sample`` per published sample, ``unpublished`` per sample that could
+    not be, ``segment`` per chained segment; ``report()`` closes the period."""
+
+    def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS):
+        self.period_ns = int(period_ns)
+        self.omega_1_sq = float(omega_1) ** 2
+        self.span = float(span)
+        self.limits = limits
+        self.started = False
+        self.total_segments = self.total_resynchronised = self.total_samples = self.total_unpublished = 0
+        self._reset()
+
+    def _reset(self):
+        self.samples = self.late = self.unpublished_samples = self.resynchronised = 0
+        self.lag_sum_ns = self.max_lag_ns = 0
+        self.peak_gamma_dot_sq = self.peak_abs_w = 0.0
+
+    def sample(self, lag_ns: int, gamma_dot: float, peak_abs_w: float) -> None:
+        self.samples += 1
+        self.lag_sum_ns += lag_ns
+        if lag_ns > self.max_lag_ns:
+            self.max_lag_ns = lag_ns
+        if lag_ns >= self.period_ns:
+            self.late += 1
+        g2 = gamma_dot * gamma_dot
+        if g2 > self.peak_gamma_dot_sq:
+            self.peak_gamma_dot_sq = g2
+        if peak_abs_w > self.peak_abs_w:
+            self.peak_abs_w = peak_abs_w
+
+    def unpublished(self) -> None:
+        self.unpublished_samples += 1
+
+    def segment(self, resynchronised: bool) -> None:
+        self.started = True
+        self.total_segments += 1
+        if resynchronised:
+            self.resynchronised += 1
+            self.total_resynchronised += 1
+
+    def report(self) -> Report:
+        centrifugal = self.peak_gamma_dot_sq / self.omega_1_sq
+        deflection = self.peak_abs_w / self.span
+        level, message = wing_level(started=self.started, samples=self.samples, late=self.late,
+                                    unpublished=self.unpublished_samples, resynchronised=self.resynchronised,
+                                    centrifugal=centrifugal, deflection=deflection, limits=self.limits)
+        self.total_samples += self.samples
+        self.total_unpublished += self.unpublished_samples
+        mean = self.lag_sum_ns / self.samples if self.samples else 0.0
+        lim = self.limits
+        values = (
+            ("segments chained", str(self.total_segments)),
+            ("segments re-synchronised", str(self.total_resynchronised)),
+            ("samples published (last period)", str(self.samples)),
+            ("samples late (last period)", str(self.late)),
+            ("samples not published (last period)", str(self.unpublished_samples)),
+            ("samples published", str(self.total_samples)),
+            ("samples not published", str(self.total_unpublished)),
+            ("publication lag max [ms]", _ms(self.max_lag_ns)),
+            ("publication lag mean [ms]", _ms(mean)),
+            ("peak gamma_dot^2/omega_1^2", f"{centrifugal:.4g}"),
+            ("peak |w|/span", f"{deflection:.4g}"),
+            ("peak |w| [m]", f"{self.peak_abs_w:.4g}"),
+            ("warn above gamma_dot^2/omega_1^2", f"{lim.centrifugal:g}"),
+            ("warn above |w|/span", f"{lim.deflection:g}"),
+            ("warn above late fraction", f"{lim.late_fraction:g}"),
+        )
+        self._reset()
+        return Report(level, message, values)
+
+
+class ServoHealth:
+    """servo_node's counts: commands ``accepted``/``rejected``, ``segments`` published, samples
+    ``unpublished``, the current command (a text), and ``overflows``, the commands lost to the
+    command queue (counted by the command intake; 0 until it can tell)."""
+
+    def __init__(self):
+        self.accepted = self.rejected_total = self.segments = self.overflows_total = self.unpublished_total = 0
+        self.command = ""
+        self._reset()
+
+    def _reset(self):
+        self.rejected = self.overflows = self.unpublished_samples = 0
+
+    def accept(self, command: str) -> None:
+        self.accepted += 1
+        self.command = command
+
+    def reject(self) -> None:
+        self.rejected += 1
+        self.rejected_total += 1
+
+    def overflow(self, n: int = 1) -> None:
+        self.overflows += n
+        self.overflows_total += n
+
+    def unpublished(self) -> None:
+        self.unpublished_samples += 1
+        self.unpublished_total += 1
+
+    def report(self) -> Report:
+        level, message = servo_level(rejected=self.rejected, overflows=self.overflows,
+                                     unpublished=self.unpublished_samples)
+        values = (
+            ("commands accepted", str(self.accepted)),
+            ("commands rejected", str(self.rejected_total)),
+            ("commands rejected (last period)", str(self.rejected)),
+            ("segments published", str(self.segments)),
+            ("current command", self.command),
+            ("command-queue overflows", str(self.overflows_total)),
+            ("samples not published", str(self.unpublished_total)),
+        )
+        self._reset()
+        return Report(level, message, values)

@@ -1,5 +1,6 @@
 """The QoS profiles of the efw_ros topics: ``servo/segment`` (reliable, transient-local, a deep
-history) on both sides, and the periodic outputs (reliable, or best-effort sensor data)."""
+history) on both sides, the periodic outputs (reliable, or best-effort sensor data), the mesh and
+``/diagnostics``."""
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -36,3 +37,21 @@ def output_qos(kind: str = "reliable") -> QoSProfile:
     if kind == "sensor_data":
         return qos_profile_sensor_data
     raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")
+
+
+#: keep-last depth of ``wing/mesh``: a lagging viewer gets the newest surfaces (~90 kB each)
+MESH_DEPTH = 5
+
+
+def mesh_qos(kind: str = "reliable") -> QoSProfile:
+    """``wing/mesh``: ``points_qos``'s reliability ('reliable' or 'sensor_data' = best effort),
+    volatile, keep last ``MESH_DEPTH``."""
+    base = output_qos(kind)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MESH_DEPTH, reliability=base.reliability,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def diagnostics_qos() -> QoSProfile:
+    """``/diagnostics``: reliable, volatile, keep last 10 (as diagnostic_updater publishes)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

@@ -5,7 +5,8 @@ std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine f
 phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
 from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
-transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``). Topics, parameters and QoS:
+transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``), and
+``/diagnostics`` at 1 Hz (``interfaces.health.ServoHealth``). Topics, parameters and QoS:
 docs/nodes.md.
 """
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import sys
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -22,11 +24,12 @@ from ..core.errors import InputError
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
 from ..interfaces import topics
+from ..interfaces.health import ServoHealth, command_text
 from ..interfaces.wire import FLAP_JOINT
-from .messages import encode_segment, joint_state
+from .messages import diagnostic_array, encode_segment, joint_state
 from .parameters import declare
 from .publication import HISTORY, sample_grid
-from .qos import output_qos, segment_qos
+from .qos import diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
 
 NODE_NAME = "servo_node"
@@ -67,6 +70,10 @@ class ServoNode(Node):
         self._timeline = Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0, gamma0=p["initial_angle"],
                                   initial_command=FlapCommand.hold(p["initial_angle"]), max_segments=HISTORY)
         self._last_ns = t0
+        #: diagnostics counts; ``health.overflow(n)`` is for the command intake to report lost commands
+        self.health = ServoHealth()
+        self._diag_name = f"{self.get_fully_qualified_name()}: servo"
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
 
         self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
@@ -76,6 +83,7 @@ class ServoNode(Node):
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"servo ζ_c={servo.zeta_c} ω_c={servo.omega_c} rad/s holding {p['initial_angle']} rad; "
             f"joint_states at {p['publish_rate_hz']} Hz")
@@ -118,20 +126,33 @@ class ServoNode(Node):
             command = last.command.continued(t - last.t0_ns)
         self._publish_segment(self._timeline.command(t, command, servo))
 
+    def _accept(self, command):
+        self.health.accept(command_text(command))
+        self._start(command)
+
     def _publish_segment(self, seg):
         self._segment_pub.publish(encode_segment(seg))
+        self.health.segments += 1
+        self.health.command = command_text(seg.command)
+
+    def _publish_diagnostics(self):
+        r = self.health.report()
+        self._diag_pub.publish(diagnostic_array(self._now_ns(), self._diag_name, self._joint_name, r.level, r.message,
+                                                r.values))
 
     def _tick(self):
         for t in self._grid.due(self._time()):
             try:
                 st = self._timeline.state(t)
             except InputError as exc:  # older than the kept history (a very late tick): skip that sample
+                self.health.unpublished()
                 self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
             self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
 
     # -- commands ------------------------------------------------------------------------------
     def _reject(self, topic: str, reason: str):
+        self.health.reject()
         self.get_logger().warning(f"{topic} rejected: {reason}; command unchanged")
 
     def _on_angle(self, msg):
@@ -140,7 +161,7 @@ class ServoNode(Node):
             return self._reject(topics.ANGLE_CMD, f"angle {a} is not finite")
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
-        self._start(FlapCommand.hold(a))
+        self._accept(FlapCommand.hold(a))
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -158,7 +179,7 @@ class ServoNode(Node):
         if abs(offset) + amplitude > self._max_angle:
             return self._reject(topics.SINE_CMD, f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
                                                  f"max_angle {self._max_angle} rad")
-        self._start(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
+        self._accept(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
 
     # -- live parameters -----------------------------------------------------------------------
     def _apply_parameters(self, params):

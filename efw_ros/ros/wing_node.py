@@ -5,31 +5,35 @@ At start it builds the modal model (``wing_config`` through the cached FEM solve
 servo's segments (``servo/segment``) into its own ``Timeline`` — the exact closed form of the
 servo (Eq. 17) and the modes (Eq. 15) per segment, no numerical integration — and publishes at
 ``publish_rate_hz`` the deformed wing as ``wing/points`` (PointCloud2 x, y, z, w in REP 103,
-Eq. 58–62) and ``wing/modal_state`` (JointState mode_1..mode_n: η_r, η̇_r), stamped with the
-exact evaluation time. Nothing is published before the first segment. Topics, QoS, parameters,
-frames: docs/nodes.md.
+Eq. 58–62), ``wing/modal_state`` (JointState mode_1..mode_n: η_r, η̇_r) and
+``wing/hinge_wrench`` (the hinge's wrench on the wing), stamped with the exact evaluation time,
+and every k-th sample ``wing/mesh`` (the surface at ``mesh_rate_hz``): ``ros.wing_outputs``.
+``side`` 'left' makes it the mirror image. Nothing is published before the first segment.
+``/diagnostics`` at 1 Hz. Topics, QoS, parameters, frames: docs/nodes.md.
 """
 from __future__ import annotations
 
 import sys
 from collections import deque
 
-import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from ..core.errors import InputError
-from ..core.kinematics import deformed_wing
+from ..core.kinematics import require_side
 from ..core.model_sources import wing_modal_model
+from ..core.surface import default_color_range, quad_elements, wing_span
 from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 from ..interfaces import topics
-from ..interfaces.wire import decode_segment
-from .messages import joint_state, point_cloud
+from ..interfaces.health import WingHealth
+from ..interfaces.wire import FLAP_JOINT, decode_segment
+from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, sample_grid
-from .qos import output_qos, segment_subscription_qos
+from .qos import diagnostics_qos, mesh_qos, output_qos, segment_subscription_qos
 from .runner import run_node
+from .wing_outputs import WingOutputs
 
 NODE_NAME = "wing_node"
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
@@ -51,10 +55,20 @@ class WingNode(Node):
         p["modal_damping"] = declare(self, "modal_damping", [0.07],
                                      "modal damping ratios ζ_r: one value or one per mode (restart)",
                                      read_only=True, array_of=float)
-        p["publish_rate_hz"] = declare(self, "publish_rate_hz", 100.0, "wing/points and wing/modal_state rate [Hz] "
+        p["publish_rate_hz"] = declare(self, "publish_rate_hz", 100.0, "wing/points, wing/modal_state and "
+                                       "wing/hinge_wrench rate [Hz] "
                                        "(restart)", low=0.1, high=10000.0, read_only=True)
-        p["frame_id"] = declare(self, "frame_id", "wing_hinge", "frame of wing/points: REP 103 at the hinge (restart)",
-                                read_only=True)
+        p["frame_id"] = declare(self, "frame_id", "wing_hinge", "frame of wing/points, wing/mesh and "
+                                "wing/hinge_wrench: REP 103 at the hinge (restart)", read_only=True)
+        p["side"] = declare(self, "side", "right", "'right' (the model's wing, along -y) or 'left' (its mirror "
+                            "image, along +y) (restart)", read_only=True)
+        p["joint_name"] = declare(self, "joint_name", FLAP_JOINT, "the servo's flap joint (diagnostics' "
+                                  "hardware_id) (restart)", read_only=True)
+        p["mesh_rate_hz"] = declare(self, "mesh_rate_hz", 20.0, "wing/mesh rate [Hz], at most publish_rate_hz; "
+                                    "0: no mesh (restart)", low=0.0, high=10000.0, read_only=True)
+        p["mesh_color_range_m"] = declare(self, "mesh_color_range_m", 0.0, "w at the ends of the mesh's colour "
+                                          "map [m]; 0: 10 % of the span (restart)", low=0.0, high=100.0,
+                                          read_only=True)
         p["points_qos"] = declare(self, "points_qos", "reliable",
                                   "wing/points QoS: 'reliable' or 'sensor_data' (best effort) (restart)", read_only=True)
         p["segment_topic"] = declare(self, "segment_topic", topics.SEGMENT, "servo segment topic (restart)",
@@ -62,28 +76,43 @@ class WingNode(Node):
         p["cache_dir"] = declare(self, "cache_dir", "", "modal-solve cache; empty: $EFW_CACHE_DIR or "
                                  "~/.cache/efw_ros (restart)", read_only=True)
         points_qos = output_qos(p["points_qos"])  # validates the name
-        if not p["frame_id"]:
-            raise InputError("frame_id", "must not be empty")
+        for name in ("frame_id", "joint_name"):
+            if not p[name]:
+                raise InputError(name, "must not be empty")
+        side = require_side(p["side"])
         model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"], p["cache_dir"])
-        self._shapes = np.ascontiguousarray(model.shapes)
-        self._nodes = np.ascontiguousarray(model.nodes)
-        self._frame_id = p["frame_id"]
-        self._mode_names = tuple(f"mode_{r + 1}" for r in range(model.n_modes))
         self._follower = SegmentFollower.from_model(model, max_segments=HISTORY)
         self._last_ns = -1  # newest evaluation time
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
 
-        self._points_pub = self.create_publisher(PointCloud2, topics.POINTS, points_qos)
-        self._modal_pub = self.create_publisher(JointState, topics.MODAL_STATE,
-                                                output_qos("reliable"))
+        self._grid = sample_grid(self, p["publish_rate_hz"])
+        log = self.get_logger()
+        mesh_every, elements = 0, None
+        color_range = p["mesh_color_range_m"] or default_color_range(model)
+        if p["mesh_rate_hz"] > 0:
+            mesh_every = max(1, round(p["publish_rate_hz"] / p["mesh_rate_hz"]))
+            try:
+                elements = quad_elements(model)
+            except InputError as exc:
+                log.warning(f"{topics.MESH} not published: {exc}")
+        self._outputs = WingOutputs.for_model(
+            self, model, frame_id=p["frame_id"], side=side, points_qos=points_qos, state_qos=output_qos("reliable"),
+            mesh_qos=mesh_qos(p["points_qos"]), grid=self._grid, mesh_every=mesh_every, color_range=color_range,
+            elements=elements, log=log.warning)
+        self._health = WingHealth(self._grid.period_ns, float(model.omega[0]), wing_span(model.nodes))
+        self._diag_name = f"{self.get_fully_qualified_name()}: wing"
+        self._hardware_id = p["joint_name"]
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
         self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
                                  segment_subscription_qos(SEGMENT_QUEUE))
-        self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
-        self.get_logger().info(
-            f"{model.n_modes} modes ({model.source}, f1={model.frequencies_hz[0]:.4g} Hz), {model.n_nodes} nodes; "
-            f"publishing at {p['publish_rate_hz']} Hz once {p['segment_topic']} arrives")
+        self.create_timer(1.0, self._publish_diagnostics)
+        mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
+                else "no wing/mesh")
+        log.info(f"{side} wing: {model.n_modes} modes ({model.source}, f1={model.frequencies_hz[0]:.4g} Hz), "
+                 f"{model.n_nodes} nodes; publishing at {p['publish_rate_hz']} Hz once {p['segment_topic']} arrives, "
+                 f"{mesh}")
 
     # -- timeline ------------------------------------------------------------------------------
     @property
@@ -107,6 +136,7 @@ class WingNode(Node):
         log = self.get_logger()
         tl = self._follower.timeline
         events = self._follower.follow(seg)
+        self._health.segment(RESYNCHRONISED in events)
         if NOT_AT_REST in events:
             log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
                         "is unknown, starting the modes at rest")
@@ -144,19 +174,24 @@ class WingNode(Node):
         if now < self._last_ns:
             self._jump_back(now)
         self._last_ns = now
+        timeline, outputs, health = self._follower.timeline, self._outputs, self._health
         for t in self._grid.due(now):
             try:
-                st = self._follower.timeline.state(t)
+                st = timeline.state(t)
             except InputError as exc:  # before the first segment or the kept history: nothing to publish
                 if self._published:
+                    health.unpublished()
                     self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
             self._published = True
-            eta = np.asarray(st.eta, dtype=float)
-            xyz, w = deformed_wing(self._nodes, self._shapes, eta, float(st.gamma))
-            self._points_pub.publish(point_cloud(t, self._frame_id, xyz, w))
-            self._modal_pub.publish(joint_state(t, self._mode_names, eta, np.asarray(st.eta_dot, dtype=float),
-                                                frame_id=self._frame_id))
+            s = outputs.publish(t, st)
+            health.sample(now - t, s.gamma_dot, s.peak_abs_w)
+
+    def _publish_diagnostics(self):
+        r = self._health.report()
+        now = int(self.get_clock().now().nanoseconds)
+        self._diag_pub.publish(diagnostic_array(now, self._diag_name, self._hardware_id, r.level, r.message,
+                                                r.values))
 
 
 def main(args=None) -> int:

@@ -1,0 +1,161 @@
+"""wing_node's outputs, built for the per-sample path (docs/nodes.md).
+
+For each due sample t the node evaluates the closed form once (``Timeline.state(t)``) and hands
+it to ``WingOutputs.publish``, which computes the kinematics once (``core.kinematics
+.WingKinematics``: x, y, z, w of every node into one float32 buffer, the ``side``'s mirror
+included) and lets each output publish from that one ``WingSample``:
+
+- ``CloudOutput``: ``wing/points`` (the buffer copied into a pre-serialised PointCloud2);
+- ``ModalStateOutput``: ``wing/modal_state`` (η, η̇);
+- ``WrenchOutput``: ``wing/hinge_wrench``, ``core.hinge.HingeLoads.wrench`` (the hinge's wrench
+  on the wing, about the hinge point) times the side's mirror factors;
+- ``MeshOutput``: ``wing/mesh`` every k-th sample of the publication grid (k = round(cloud rate /
+  ``mesh_rate_hz``)): the cloud's x, y, z at the triangles' vertices and the cool-warm colours
+  of w (``core.surface``).
+
+Every message is published from a pre-serialised template (``ros.serialized``): per sample only
+the stamp and the changing arrays are written into the CDR bytes. All share the cloud's stamp
+and ``frame_id``.
+"""
+from __future__ import annotations
+
+from typing import List, Optional
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState, PointCloud2
+from visualization_msgs.msg import Marker
+
+from ..core.hinge import COMPONENTS, HingeLoads
+from ..core.kinematics import WingKinematics, wrench_mirror
+from ..core.surface import SurfaceMesh
+from ..interfaces import topics
+from .publication import SampleGrid
+from .serialized import joint_state_template, marker_template, point_cloud_template, wrench_template
+
+
+class WingSample:
+    """One sample, shared by the outputs: the stamp, the closed-form state and the kinematics
+    (``cloud`` (n, 4) float32 x, y, z, w and ``w`` float64 are the WingKinematics buffers)."""
+
+    __slots__ = ("t_ns", "gamma", "gamma_dot", "gamma_ddot", "eta", "eta_dot", "cloud", "w", "peak_abs_w")
+
+    def __init__(self):
+        self.t_ns = 0
+        self.gamma = self.gamma_dot = self.gamma_ddot = self.peak_abs_w = 0.0
+        self.eta = self.eta_dot = self.cloud = self.w = None
+
+
+class CloudOutput:
+    """``wing/points``."""
+
+    def __init__(self, node, frame_id: str, n_nodes: int, qos):
+        self._tpl = point_cloud_template(frame_id, n_nodes)
+        self._data = self._tpl.fields["points"]
+        self._pub = node.create_publisher(PointCloud2, topics.POINTS, qos)
+
+    def publish(self, s: WingSample) -> None:
+        self._tpl.stamp(s.t_ns)
+        self._data[...] = s.cloud
+        self._pub.publish(self._tpl.bytes())
+
+
+class ModalStateOutput:
+    """``wing/modal_state``: names mode_1..mode_n, position η, velocity η̇."""
+
+    def __init__(self, node, frame_id: str, n_modes: int, qos):
+        self._tpl = joint_state_template([f"mode_{r + 1}" for r in range(n_modes)], frame_id)
+        self._pos, self._vel = self._tpl.fields["position"], self._tpl.fields["velocity"]
+        self._pub = node.create_publisher(JointState, topics.MODAL_STATE, qos)
+
+    def publish(self, s: WingSample) -> None:
+        self._tpl.stamp(s.t_ns)
+        self._pos[...] = s.eta
+        self._vel[...] = s.eta_dot
+        self._pub.publish(self._tpl.bytes())
+
+
+class WrenchOutput:
+    """``wing/hinge_wrench``: [F; M] the hinge applies on the wing, in the cloud's frame."""
+
+    def __init__(self, node, frame_id: str, loads: HingeLoads, side: str, qos):
+        self._loads = loads
+        self._mirror = wrench_mirror(side)
+        self._tpl = wrench_template(frame_id)
+        self._wrench = self._tpl.fields["wrench"]
+        self._pub = node.create_publisher(WrenchStamped, topics.HINGE_WRENCH, qos)
+
+    def publish(self, s: WingSample) -> None:
+        self._tpl.stamp(s.t_ns)
+        w = self._loads.wrench(s.gamma, s.gamma_dot, s.gamma_ddot, s.eta, s.eta_dot)
+        np.multiply(w, self._mirror, out=self._wrench)
+        self._pub.publish(self._tpl.bytes())
+
+
+class MeshOutput:
+    """``wing/mesh`` on every ``every``-th stamp of the publication ``grid``."""
+
+    def __init__(self, node, frame_id: str, mesh: SurfaceMesh, grid: SampleGrid, every: int, qos):
+        self._mesh = mesh
+        self._grid = grid
+        self.every = max(1, int(every))
+        self._tpl = marker_template(frame_id, mesh.n_vertices)
+        self._points, self._colors = self._tpl.fields["points"], self._tpl.fields["colors"]
+        self._pub = node.create_publisher(Marker, topics.MESH, qos)
+
+    def due(self, t_ns: int) -> bool:
+        g = self._grid
+        return (t_ns - g.anchor_ns) // g.period_ns % self.every == 0
+
+    def publish(self, s: WingSample) -> None:
+        if not self.due(s.t_ns):
+            return
+        self._tpl.stamp(s.t_ns)
+        self._points[...] = self._mesh.vertices(s.cloud)
+        self._colors[...] = self._mesh.colors(s.w)
+        self._pub.publish(self._tpl.bytes())
+
+
+class WingOutputs:
+    """The kinematics and the outputs of one wing; ``publish(t_ns, state)`` per due sample."""
+
+    def __init__(self, kinematics: WingKinematics, outputs: List[object]):
+        self.kinematics = kinematics
+        self.outputs = list(outputs)
+        self.sample = WingSample()
+
+    @classmethod
+    def for_model(cls, node, model, *, frame_id: str, side: str, points_qos, state_qos, mesh_qos,
+                  grid: SampleGrid, mesh_every: int = 0, color_range: float = 0.0,
+                  elements: Optional[np.ndarray] = None, log=None) -> "WingOutputs":
+        """The outputs of ``model``'s wing: cloud and modal state always; the hinge wrench when the
+        model has every constant it needs (else ``log`` says which is missing); the mesh every
+        ``mesh_every``-th sample when ``mesh_every`` > 0 and ``elements`` are given."""
+        kin = WingKinematics(model.nodes, model.shapes, side)
+        outs: List[object] = [CloudOutput(node, frame_id, model.n_nodes, points_qos),
+                              ModalStateOutput(node, frame_id, model.n_modes, state_qos)]
+        loads = HingeLoads.from_model(model)
+        if loads.available == COMPONENTS:
+            outs.append(WrenchOutput(node, frame_id, loads, side, state_qos))
+        elif log is not None:
+            missing = sorted(set(COMPONENTS) - set(loads.available))
+            log(f"{topics.HINGE_WRENCH} not published: the modal model lacks the constants of {missing} "
+                "(docs/dynamics.md §9.3)")
+        if mesh_every > 0 and elements is not None:
+            outs.append(MeshOutput(node, frame_id, SurfaceMesh(elements, side, color_range), grid, mesh_every,
+                                   mesh_qos))
+        return cls(kin, outs)
+
+    def publish(self, t_ns: int, state) -> WingSample:
+        """Evaluate the kinematics of ``state`` (a timeline State at ``t_ns``) once and publish
+        every output; returns the sample (for the diagnostics)."""
+        s = self.sample
+        s.t_ns = t_ns
+        s.gamma, s.gamma_dot, s.gamma_ddot = float(state.gamma), float(state.gamma_dot), float(state.gamma_ddot)
+        s.eta, s.eta_dot = np.asarray(state.eta, dtype=float), np.asarray(state.eta_dot, dtype=float)
+        s.cloud = self.kinematics.update(s.eta, s.gamma)
+        w = s.w = self.kinematics.w
+        s.peak_abs_w = max(float(w.max()), -float(w.min()))
+        for out in self.outputs:
+            out.publish(s)
+        return s

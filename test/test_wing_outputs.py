@@ -59,7 +59,7 @@ def test_wrench_and_mesh_from_the_running_node(model, cache_dir):
         points = ros.subscribe("wing/points", PointCloud2, 1000)
         modal = ros.subscribe("wing/modal_state", JointState, 1000)
         wrench = ros.subscribe("wing/hinge_wrench", WrenchStamped, 1000)
-        mesh = ros.subscribe("wing/mesh", Marker, 100)
+        mesh = ros.subscribe("wing/mesh", Marker, 100, raw=True)     # decoded later: cheap under load
         sine = ros.publisher("flap_sine_cmd", Float64MultiArray, 10)
         angle = ros.publisher("flap_angle_cmd", Float64, 10)
         assert ros.wait_for(lambda: len(points) >= 3 and len(mesh) >= 1 and sine.get_subscription_count() >= 1, 60), \
@@ -74,7 +74,7 @@ def test_wrench_and_mesh_from_the_running_node(model, cache_dir):
         clouds = _by_stamp(points.messages)
         states = _by_stamp(modal.messages)
         wrenches = _by_stamp(wrench.messages)
-        meshes = _by_stamp(mesh.messages)
+        meshes = _by_stamp(mesh.decoded(Marker))
         # -- the wrench: one per cloud, same stamp and frame, finite
         assert len(wrenches) > 80 and set(wrenches) <= set(clouds)
         assert len(set(clouds) - set(wrenches)) <= 3          # a cloud in flight when the test stopped
@@ -134,7 +134,7 @@ def test_left_wing_is_the_mirror_of_the_right_in_the_running_nodes(model, cache_
                               remap={"__ns": f"/{side}"}) for side in ("right", "left")}
     try:
         subs = {side: {"points": ros.subscribe(f"/{side}/wing/points", PointCloud2, 1000),
-                       "mesh": ros.subscribe(f"/{side}/wing/mesh", Marker, 100),
+                       "mesh": ros.subscribe(f"/{side}/wing/mesh", Marker, 100, raw=True),
                        "wrench": ros.subscribe(f"/{side}/wing/hinge_wrench", WrenchStamped, 1000)}
                 for side in wings}
         sine = ros.publisher("flap_sine_cmd", Float64MultiArray, 10)
@@ -153,7 +153,8 @@ def test_left_wing_is_the_mirror_of_the_right_in_the_running_nodes(model, cache_
         time.sleep(0.3)
         step(80)
         time.sleep(0.3)
-        got = {side: {k: _by_stamp(box.messages) for k, box in s.items()} for side, s in subs.items()}
+        got = {side: {k: _by_stamp(box.decoded(Marker) if k == "mesh" else box.messages) for k, box in s.items()}
+               for side, s in subs.items()}
         common = sorted(set(got["right"]["points"]) & set(got["left"]["points"]))
         assert len(common) >= 70
         mirror4 = np.array([1.0, -1.0, 1.0, 1.0])
@@ -244,3 +245,54 @@ def test_diagnostics_levels_follow_the_thresholds(cache_dir):
         ros.close()
         servo.close()
         wing.close()
+
+
+@pytest.mark.parametrize("params, text", [
+    ({"side": "centre"}, "side"),
+    ({"joint_name": ""}, "joint_name"),
+    ({"mesh_rate_hz": -1.0}, "mesh_rate_hz"),
+    ({"mesh_color_range_m": -0.01}, "mesh_color_range_m"),
+])
+def test_bad_output_parameters_exit_2_with_one_fatal_line(cache_dir, params, text):
+    from nodetools import run_to_exit
+    rc, out = run_to_exit("efw_ros.ros.wing_node", dict(params, cache_dir=cache_dir), timeout=60)
+    fatal = [ln for ln in out.splitlines() if "[FATAL]" in ln]
+    assert rc == 2 and len(fatal) == 1 and text in fatal[0], out
+    assert "Traceback" not in out
+
+
+def test_mesh_rate_and_mesh_off(cache_dir):
+    """mesh_rate_hz 50 at a 100 Hz cloud: every 2nd cloud stamp, coloured over the range given;
+    mesh_rate_hz 0: no mesh, the other outputs as before."""
+    ros = RosHarness("mesh_rate_test")
+    servo = start_node("efw_ros.ros.servo_node", {})
+    common = {"cache_dir": cache_dir, "segment_topic": "/servo/segment"}
+    fast = start_node("efw_ros.ros.wing_node", dict(common, mesh_rate_hz=50.0, mesh_color_range_m=0.02),
+                      remap={"__ns": "/fast"})
+    off = start_node("efw_ros.ros.wing_node", dict(common, mesh_rate_hz=0.0), remap={"__ns": "/off"})
+    try:
+        fast_mesh = ros.subscribe("/fast/wing/mesh", Marker, 100, raw=True)
+        fast_points = ros.subscribe("/fast/wing/points", PointCloud2, 1000)
+        off_mesh = ros.subscribe("/off/wing/mesh", Marker, 100, raw=True)
+        off_points = ros.subscribe("/off/wing/points", PointCloud2, 1000)
+        off_wrench = ros.subscribe("/off/wing/hinge_wrench", WrenchStamped, 1000)
+        sine = ros.publisher("flap_sine_cmd", Float64MultiArray, 10)
+        assert ros.wait_for(lambda: len(off_points) >= 20 and len(fast_mesh) >= 2 and sine.get_subscription_count(), 60), \
+            fast.output() + off.output()
+        sine.publish(Float64MultiArray(data=[0.5, 1.0]))
+        assert ros.wait_for(lambda: len(fast_mesh) >= 40 and len(off_wrench) >= 60, 30)
+        assert len(off_mesh) == 0 and "no wing/mesh" in off.output()
+        assert "colours ±0.02 m" in fast.output()
+        meshes = _by_stamp(fast_mesh.decoded(Marker))
+        tm = np.array(sorted(meshes), dtype=np.int64)
+        clouds = _by_stamp(fast_points.messages)
+        d = np.diff(tm)
+        assert len(set(tm) & set(clouds)) >= 30 and np.all(d % 20_000_000 == 0) and np.median(d) == 20_000_000
+        tri = triangle_indices(quad_elements(wing_modal_model(cache_dir=cache_dir)), "right").ravel()
+        t = [x for x in tm if x in clouds][-1]
+        _, c = _marker_arrays(meshes[t])
+        np.testing.assert_allclose(c, diverging_colors(cloud_array(clouds[t])[:, 3], 0.02)[tri], atol=1e-6)
+    finally:
+        ros.close()
+        for p in (servo, fast, off):
+            p.close()

@@ -11,7 +11,7 @@ VENV   := .venv
 VPY    := $(VENV)/bin/python
 DEPS   := $(VENV)/.efw-deps
 STAMP  := $(VENV)/.efw-installed
-SRC    := $(shell find efw_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null) \
+SRC    := $(shell find efw_ros config launch urdf rviz -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.urdf' -o -name '*.rviz' \) 2>/dev/null) \
           setup.py setup.cfg package.xml resource/efw_ros
 
 # Discovery stays on this machine; every run gets its own domain and log directory.

@@ -99,3 +99,10 @@ def test_installed_wing_node_starts_and_publishes(colcon_install, tmp_path):
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=10)
+
+
+def test_colcon_installs_urdf_rviz_and_launch_files(colcon_install):
+    share = colcon_install / "efw_ros" / "share" / "efw_ros"
+    for rel in ("urdf/efw_wings.urdf", "rviz/efw.rviz", "launch/efw.launch.py", "launch/efw_pair.launch.py"):
+        assert (share / rel).is_file(), f"{rel} missing from {share}"
+        assert (share / rel).read_bytes() == (ROOT / rel).read_bytes()

@@ -1,6 +1,6 @@
 # servo_node parameters (ros2 run efw_ros servo_node --ros-args --params-file config/servo_node.yaml).
 # Live: zeta_c, omega_c, max_angle, max_frequency_hz (ros2 param set); the others need a restart.
-servo_node:
+/**/servo_node:       # any namespace (efw_pair.launch.py puts one in each wing's)
   ros__parameters:
     zeta_c: 0.5             # servo damping ratio ζ_c (Eq. 17) [-], in [0, 10]
     omega_c: 6.0            # servo natural frequency ω_c (Eq. 17) [rad/s]

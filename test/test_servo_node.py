@@ -203,7 +203,7 @@ def test_params_file_is_read(tmp_path):
         got = r.ros.get_parameters("servo_node", ["zeta_c", "omega_c", "publish_rate_hz", "max_angle",
                                                   "max_frequency_hz", "joint_name", "initial_angle"])
         import yaml
-        cfg = yaml.safe_load((ROOT / "config" / "servo_node.yaml").read_text())["servo_node"]["ros__parameters"]
+        cfg = yaml.safe_load((ROOT / "config" / "servo_node.yaml").read_text())["/**/servo_node"]["ros__parameters"]
         for k, v in cfg.items():
             if k != "initial_angle":
                 assert got[k] == v, k

@@ -398,7 +398,7 @@ def test_params_file_then_signal_exits_zero_without_traceback(cache_dir, sig):
     rig = Rig({"cache_dir": cache_dir}, wing_files=[ROOT / "config" / "wing_node.yaml"])
     try:
         import yaml
-        cfg = yaml.safe_load((ROOT / "config" / "wing_node.yaml").read_text())["wing_node"]["ros__parameters"]
+        cfg = yaml.safe_load((ROOT / "config" / "wing_node.yaml").read_text())["/**/wing_node"]["ros__parameters"]
         got = rig.ros.get_parameters("wing_node", list(cfg))
         assert got == dict(cfg, cache_dir=cache_dir)
         r = rig.ros.set_parameters("wing_node", {"n_modes": 4})[0]

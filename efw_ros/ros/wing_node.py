@@ -30,7 +30,7 @@ from ..interfaces.health import WingHealth
 from ..interfaces.wire import FLAP_JOINT, decode_segment
 from .messages import diagnostic_array
 from .parameters import declare
-from .publication import HISTORY, sample_grid
+from .publication import HISTORY, grid_period_ns, sample_grid
 from .qos import diagnostics_qos, mesh_qos, output_qos, segment_subscription_qos
 from .runner import run_node
 from .wing_outputs import WingOutputs
@@ -86,8 +86,8 @@ class WingNode(Node):
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
 
-        self._grid = sample_grid(self, p["publish_rate_hz"])
         log = self.get_logger()
+        period_ns = grid_period_ns(p["publish_rate_hz"])
         mesh_every, elements = 0, None
         color_range = p["mesh_color_range_m"] or default_color_range(model)
         if p["mesh_rate_hz"] > 0:
@@ -98,14 +98,15 @@ class WingNode(Node):
                 log.warning(f"{topics.MESH} not published: {exc}")
         self._outputs = WingOutputs.for_model(
             self, model, frame_id=p["frame_id"], side=side, points_qos=points_qos, state_qos=output_qos("reliable"),
-            mesh_qos=mesh_qos(p["points_qos"]), grid=self._grid, mesh_every=mesh_every, color_range=color_range,
+            mesh_qos=mesh_qos(p["points_qos"]), period_ns=period_ns, mesh_every=mesh_every, color_range=color_range,
             elements=elements, log=log.warning)
-        self._health = WingHealth(self._grid.period_ns, float(model.omega[0]), wing_span(model.nodes))
+        self._health = WingHealth(period_ns, float(model.omega[0]), wing_span(model.nodes))
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
         self._hardware_id = p["joint_name"]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
         self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
                                  segment_subscription_qos(SEGMENT_QUEUE))
+        self._grid = sample_grid(self, p["publish_rate_hz"])   # anchored just before the timer starts
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None

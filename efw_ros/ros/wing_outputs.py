@@ -10,8 +10,9 @@ included) and lets each output publish from that one ``WingSample``:
 - ``WrenchOutput``: ``wing/hinge_wrench``, ``core.hinge.HingeLoads.wrench`` (the hinge's wrench
   on the wing, about the hinge point) times the side's mirror factors;
 - ``MeshOutput``: ``wing/mesh`` every k-th sample of the publication grid (k = round(cloud rate /
-  ``mesh_rate_hz``)): the cloud's x, y, z at the triangles' vertices and the cool-warm colours
-  of w (``core.surface``).
+  ``mesh_rate_hz``); the samples with ⌊t / period⌋ a multiple of k, so any grid anchor gives
+  every k-th stamp, and wings on one clock publish the same ones): the cloud's x, y, z at the
+  triangles' vertices and the cool-warm colours of w (``core.surface``).
 
 Every message is published from a pre-serialised template (``ros.serialized``): per sample only
 the stamp and the changing arrays are written into the CDR bytes. All share the cloud's stamp
@@ -30,7 +31,6 @@ from ..core.hinge import COMPONENTS, HingeLoads
 from ..core.kinematics import WingKinematics, wrench_mirror
 from ..core.surface import SurfaceMesh
 from ..interfaces import topics
-from .publication import SampleGrid
 from .serialized import joint_state_template, marker_template, point_cloud_template, wrench_template
 
 
@@ -93,19 +93,18 @@ class WrenchOutput:
 
 
 class MeshOutput:
-    """``wing/mesh`` on every ``every``-th stamp of the publication ``grid``."""
+    """``wing/mesh`` on every ``every``-th stamp of a publication grid of period ``period_ns``."""
 
-    def __init__(self, node, frame_id: str, mesh: SurfaceMesh, grid: SampleGrid, every: int, qos):
+    def __init__(self, node, frame_id: str, mesh: SurfaceMesh, period_ns: int, every: int, qos):
         self._mesh = mesh
-        self._grid = grid
+        self._period = int(period_ns)
         self.every = max(1, int(every))
         self._tpl = marker_template(frame_id, mesh.n_vertices)
         self._points, self._colors = self._tpl.fields["points"], self._tpl.fields["colors"]
         self._pub = node.create_publisher(Marker, topics.MESH, qos)
 
     def due(self, t_ns: int) -> bool:
-        g = self._grid
-        return (t_ns - g.anchor_ns) // g.period_ns % self.every == 0
+        return t_ns // self._period % self.every == 0
 
     def publish(self, s: WingSample) -> None:
         if not self.due(s.t_ns):
@@ -126,7 +125,7 @@ class WingOutputs:
 
     @classmethod
     def for_model(cls, node, model, *, frame_id: str, side: str, points_qos, state_qos, mesh_qos,
-                  grid: SampleGrid, mesh_every: int = 0, color_range: float = 0.0,
+                  period_ns: int, mesh_every: int = 0, color_range: float = 0.0,
                   elements: Optional[np.ndarray] = None, log=None) -> "WingOutputs":
         """The outputs of ``model``'s wing: cloud and modal state always; the hinge wrench when the
         model has every constant it needs (else ``log`` says which is missing); the mesh every
@@ -142,7 +141,7 @@ class WingOutputs:
             log(f"{topics.HINGE_WRENCH} not published: the modal model lacks the constants of {missing} "
                 "(docs/dynamics.md §9.3)")
         if mesh_every > 0 and elements is not None:
-            outs.append(MeshOutput(node, frame_id, SurfaceMesh(elements, side, color_range), grid, mesh_every,
+            outs.append(MeshOutput(node, frame_id, SurfaceMesh(elements, side, color_range), period_ns, mesh_every,
                                    mesh_qos))
         return cls(kin, outs)
 

@@ -9,11 +9,6 @@ import math
 #: SampleGrid catch-up) and a clock jump back are evaluated from them
 HISTORY = 512
 
-def grid_period_ns(rate_hz: float) -> int:
-    """The grid's period [integer ns] at ``rate_hz``."""
-    return max(1, int(round(1e9 / rate_hz)))
-
-
 class SampleGrid:
     """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].
 
@@ -22,7 +17,7 @@ class SampleGrid:
     the exact closed form at its own stamp, so the stamps keep the nominal rate."""
 
     def __init__(self, rate_hz: float, anchor_ns: int, max_burst: int):
-        self.period_ns = grid_period_ns(rate_hz)
+        self.period_ns = max(1, int(round(1e9 / rate_hz)))
         self.max_burst = max(1, int(max_burst))
         self.restart(anchor_ns)
 

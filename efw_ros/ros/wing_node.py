@@ -30,7 +30,7 @@ from ..interfaces.health import WingHealth
 from ..interfaces.wire import FLAP_JOINT, decode_segment
 from .messages import diagnostic_array
 from .parameters import declare
-from .publication import HISTORY, grid_period_ns, sample_grid
+from .publication import HISTORY, sample_grid
 from .qos import diagnostics_qos, mesh_qos, output_qos, segment_subscription_qos
 from .runner import run_node
 from .wing_outputs import WingOutputs
@@ -87,7 +87,11 @@ class WingNode(Node):
         self._published = False
 
         log = self.get_logger()
-        period_ns = grid_period_ns(p["publish_rate_hz"])
+        # the grid is anchored just before its timer starts (the timer's phase); the outputs are
+        # built afterwards (their templates take ~0.1 s), before the first callback can run (spin)
+        self._grid = sample_grid(self, p["publish_rate_hz"])
+        self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
+        period_ns = self._grid.period_ns
         mesh_every, elements = 0, None
         color_range = p["mesh_color_range_m"] or default_color_range(model)
         if p["mesh_rate_hz"] > 0:
@@ -106,8 +110,6 @@ class WingNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
         self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
                                  segment_subscription_qos(SEGMENT_QUEUE))
-        self._grid = sample_grid(self, p["publish_rate_hz"])   # anchored just before the timer starts
-        self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
                 else "no wing/mesh")

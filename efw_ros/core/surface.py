@@ -39,19 +39,15 @@ _RGB = np.array(COOLWARM_RGB8, dtype=float).T / 255.0          # (3, 33)
 DEFAULT_RANGE_SPAN_FRACTION = 0.10
 
 
-def coolwarm(s) -> np.ndarray:
-    """RGB in [0, 1] (shape (..., 3)) of the cool-warm map at s in [0, 1] (clipped)."""
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    return np.stack([np.interp(s, _S, c) for c in _RGB], axis=-1)
-
-
 def diverging_colors(values, value_range: float, alpha: float = 1.0) -> np.ndarray:
     """(n, 4) float32 RGBA of ``values`` on the cool-warm map over [−value_range, +value_range]
     (module docstring): blue at −range, grey at 0, red at +range."""
     r = require_finite("value_range", value_range, positive=True)
     v = np.asarray(values, dtype=float).ravel()
+    s = np.clip(v * (0.5 / r) + 0.5, 0.0, 1.0)
     out = np.empty((v.shape[0], 4), dtype=np.float32)
-    out[:, :3] = coolwarm(0.5 + 0.5 * v / r)
+    for k in range(3):
+        out[:, k] = np.interp(s, _S, _RGB[k])
     out[:, 3] = alpha
     return out
 
@@ -104,21 +100,34 @@ def triangle_indices(elements, side: str = "right") -> np.ndarray:
 class SurfaceMesh:
     """The triangle list of one wing, prepared: ``vertex_nodes`` (3 per triangle, element by
     element) index the node arrays; ``vertices(cloud)`` and ``colors(w)`` give the per-vertex
-    positions and RGBA of one sample."""
+    positions (float64) and RGBA (float32) of one sample, ``write_vertices``/``write_colors`` the
+    same into given arrays (a message template's fields)."""
 
     def __init__(self, elements, side: str, color_range: float):
         self.triangles = triangle_indices(elements, side)
         self.vertex_nodes = self.triangles.ravel()
         self.color_range = require_finite("mesh_color_range_m", color_range, positive=True)
+        self._xyz = None
 
     @property
     def n_vertices(self) -> int:
         return int(self.vertex_nodes.shape[0])
 
+    def write_vertices(self, cloud, out: np.ndarray) -> np.ndarray:
+        """``out`` (n_vertices, 3) float64 = the cloud's x, y, z (``cloud`` (n_nodes, ≥ 3)) at each
+        vertex. (np.take: cloud[idx, :3] costs ~10x more.)"""
+        cloud = np.asarray(cloud)
+        if self._xyz is None or self._xyz.shape[0] != cloud.shape[0]:
+            self._xyz = np.empty((cloud.shape[0], 3))
+        self._xyz[...] = cloud[:, :3]
+        return np.take(self._xyz, self.vertex_nodes, axis=0, out=out)
+
+    def write_colors(self, w, out: np.ndarray) -> np.ndarray:
+        """``out`` (n_vertices, 4) float32 = the RGBA of the vertices from the nodes' w (n_nodes,)."""
+        return np.take(diverging_colors(w, self.color_range), self.vertex_nodes, axis=0, out=out)
+
     def vertices(self, cloud) -> np.ndarray:
-        """(n_vertices, 3) positions: the cloud's x, y, z (``cloud`` (n_nodes, ≥ 3)) at each vertex."""
-        return np.asarray(cloud)[self.vertex_nodes, :3]
+        return self.write_vertices(cloud, np.empty((self.n_vertices, 3)))
 
     def colors(self, w) -> np.ndarray:
-        """(n_vertices, 4) float32 RGBA of the vertices from the nodes' w (n_nodes,)."""
-        return diverging_colors(w, self.color_range)[self.vertex_nodes]
+        return self.write_colors(w, np.empty((self.n_vertices, 4), dtype=np.float32))

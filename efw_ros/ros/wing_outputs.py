@@ -110,8 +110,8 @@ class MeshOutput:
         if not self.due(s.t_ns):
             return
         self._tpl.stamp(s.t_ns)
-        self._points[...] = self._mesh.vertices(s.cloud)
-        self._colors[...] = self._mesh.colors(s.w)
+        self._mesh.write_vertices(s.cloud, self._points)
+        self._mesh.write_colors(s.w, self._colors)
         self._pub.publish(self._tpl.bytes())
 
 

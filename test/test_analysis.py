@@ -16,9 +16,10 @@ from efw_ros.analysis.bag import read_bag
 from efw_ros.analysis.figures import MAX_GIF_FRAMES
 from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
 from efw_ros.analysis.report import analyze
-from efw_ros.core.kinematics import deformed_positions, elastic_displacement
+from efw_ros.core.hinge import HingeLoads
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement, wrench_mirror
 from efw_ros.core.model_sources import modal_model_for
-from efw_ros.core.response import ROW_GAMMA
+from efw_ros.core.response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT
 from efw_ros.core.scenario import Scenario
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.wing_config import load_wing_config
@@ -53,12 +54,14 @@ def _header(t_ns, frame=""):
 
 
 def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None,
-              joints=("flap",)):
+              joints=("flap",), wings=None, wrench=False, perturb_wrench=None):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
     ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
     sine segment continued (what the wing node does before the new segment reaches it).
-    ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others."""
+    ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others.
+    ``wings``: [(namespace, side)] for several wings of the same commands (default [(ns, 'right')]);
+    ``wrench``: wing/hinge_wrench too, stamped like the clouds (HingeLoads × the side's mirror)."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -86,38 +89,57 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
         k = int(np.searchsorted(tp, t_stale))
         resp = segs[0].response
         y = resp.evaluate(np.array([(t_stale - T0) * 1e-9]))
-        sp.gamma[k] = y[ROW_GAMMA, 0]
+        sp.gamma[k], sp.gamma_dot[k], sp.gamma_ddot[k] = y[ROW_GAMMA, 0], y[ROW_GAMMA_DOT, 0], y[ROW_GAMMA_DDOT, 0]
         sp.eta[:, k] = y[resp.eta_rows, 0]
         sp.eta_dot[:, k] = y[resp.eta_dot_rows, 0]
     w = elastic_displacement(model.shapes, sp.eta)
-    xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103")
     fields = [T["sensor_msgs/msg/PointField"](name=c, offset=4 * i, datatype=7, count=1) for i, c in enumerate("xyzw")]
-    for k, t in enumerate(tp):
-        buf = np.empty((model.n_nodes, 4), "<f4")
-        buf[:, :3] = xyz[k]
-        buf[:, 3] = w[k]
-        if perturb is not None and k == perturb:
-            buf[7, 2] += 1e-3
-        m = T["sensor_msgs/msg/PointCloud2"](header=_header(t, "wing_hinge"), height=1, width=model.n_nodes,
-                                             fields=fields, is_bigendian=False, point_step=16,
-                                             row_step=16 * model.n_nodes, data=np.frombuffer(buf.tobytes(), np.uint8),
-                                             is_dense=True)
-        msgs.append(("wing/points", int(t) + 700_000, m))
-        names = [f"mode_{r + 1}" for r in range(model.n_modes)]
-        mm = T["sensor_msgs/msg/JointState"](header=_header(t, "wing_hinge"), name=names, position=sp.eta[:, k].copy(),
-                                             velocity=sp.eta_dot[:, k].copy(), effort=np.zeros(0))
-        msgs.append(("wing/modal_state", int(t) + 700_000, mm))
-    msgs.append(("flap_sine_cmd", T0 - 1000, T["std_msgs/msg/Float64MultiArray"](
-        layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=np.array([math.radians(20.0), 2.0, 0.0]))))
-    msgs.append(("flap_angle_cmd", T0 + 800_000_000 - 1000, T["std_msgs/msg/Float64"](data=math.radians(4.0))))
+    loads = HingeLoads.from_model(model)
+    wr = loads.wrench(sp.gamma, sp.gamma_dot, sp.gamma_ddot, sp.eta, sp.eta_dot)
+    per_wing = []
+    for wing_ns, side in (wings or [(ns, "right")]):
+        xyz = deformed_positions(model.nodes, w, sp.gamma, frame="rep103", side=side)
+        out = [(wing_ns, topic, t, m) for topic, t, m in msgs]
+        frame = f"{side}_wing_hinge" if wings else "wing_hinge"
+        for k, t in enumerate(tp):
+            buf = np.empty((model.n_nodes, 4), "<f4")
+            buf[:, :3] = xyz[k]
+            buf[:, 3] = w[k]
+            if perturb is not None and k == perturb:
+                buf[7, 2] += 1e-3
+            m = T["sensor_msgs/msg/PointCloud2"](header=_header(t, frame), height=1, width=model.n_nodes,
+                                                 fields=fields, is_bigendian=False, point_step=16,
+                                                 row_step=16 * model.n_nodes, data=np.frombuffer(buf.tobytes(), np.uint8),
+                                                 is_dense=True)
+            out.append((wing_ns, "wing/points", int(t) + 700_000, m))
+            names = [f"mode_{r + 1}" for r in range(model.n_modes)]
+            mm = T["sensor_msgs/msg/JointState"](header=_header(t, frame), name=names, position=sp.eta[:, k].copy(),
+                                                 velocity=sp.eta_dot[:, k].copy(), effort=np.zeros(0))
+            out.append((wing_ns, "wing/modal_state", int(t) + 700_000, mm))
+            if wrench:
+                f = wr[:, k] * wrench_mirror(side)
+                if perturb_wrench is not None and k == perturb_wrench:
+                    f = f + np.array([0.0, 0.0, 0.0, 0.01, 0.0, 0.0])
+                v3 = T["geometry_msgs/msg/Vector3"]
+                wm = T["geometry_msgs/msg/WrenchStamped"](header=_header(t, frame), wrench=T["geometry_msgs/msg/Wrench"](
+                    force=v3(x=f[0], y=f[1], z=f[2]), torque=v3(x=f[3], y=f[4], z=f[5])))
+                out.append((wing_ns, "wing/hinge_wrench", int(t) + 700_000, wm))
+        per_wing.append(out)
+    msgs = [m for out in per_wing for m in out]
+    for wing_ns, _ in (wings or [(ns, "right")]):
+        msgs.append((wing_ns, "flap_sine_cmd", T0 - 1000, T["std_msgs/msg/Float64MultiArray"](
+            layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
+            data=np.array([math.radians(20.0), 2.0, 0.0]))))
+        msgs.append((wing_ns, "flap_angle_cmd", T0 + 800_000_000 - 1000, T["std_msgs/msg/Float64"](data=math.radians(4.0))))
     if topics is not None:
-        msgs = [m for m in msgs if m[0] in topics]
-    with Writer(path, version=9, storage_plugin=plugin) as wr:
+        msgs = [m for m in msgs if m[1] in topics]
+    with Writer(path, version=9, storage_plugin=plugin) as bw:
         conns = {}
-        for topic, t, m in sorted(msgs, key=lambda x: x[1]):
-            if topic not in conns:
-                conns[topic] = wr.add_connection(f"{ns}/{topic}", m.__msgtype__, typestore=TS)
-            wr.write(conns[topic], t, TS.serialize_cdr(m, m.__msgtype__))
+        for wing_ns, topic, t, m in sorted(msgs, key=lambda x: x[2]):
+            name = f"{wing_ns}/{topic}"
+            if name not in conns:
+                conns[name] = bw.add_connection(name, m.__msgtype__, typestore=TS)
+            bw.write(conns[name], t, TS.serialize_cdr(m, m.__msgtype__))
     return tl, tp, w
 
 
@@ -257,3 +279,69 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, small_wing):
     noseg = tmp_path / "noseg"
     write_bag(noseg, model, topics={"joint_states", "wing/points"})
     _one_line_exit_2(efw("analyze", str(noseg), "--out", str(tmp_path / "o"), *common), "servo/segment")
+
+
+def test_two_wings_in_one_bag_are_analysed_each(tmp_path, small_wing):
+    """A bag of efw_pair.launch.py (namespaces /left_wing and /right_wing, the left cloud and
+    wrench mirrored): read by namespace, re-evaluated with the side's mirror (clouds to float32
+    rounding, the recorded wrench to float64), analysed wing by wing into OUT/<ns>/ with the servo
+    sizing numbers, which equal hinge_numbers of the core timeline built here from the scenario."""
+    from efw_ros.analysis.bag import bag_namespaces
+    from efw_ros.core.errors import InputError
+    from efw_ros.core.hinge import hinge_numbers
+    wing, model, cache = small_wing
+    bag = tmp_path / "bag"
+    tl, tp, _ = write_bag(bag, model, wings=[("/left_wing", "left"), ("/right_wing", "right")], wrench=True)
+    assert bag_namespaces(bag) == ["/left_wing", "/right_wing"]
+    with pytest.raises(InputError, match="several namespaces"):
+        read_bag(bag)
+    for ns, side in (("/left_wing", "left"), ("/right_wing", "right")):
+        rec = read_bag(bag, namespace=ns)
+        assert rec.side == side and rec.wrench.shape == (tp.size, 6) and rec.points_frame == f"{side}_wing_hinge"
+        r = reevaluate(rec, model)
+        assert r.points_xyz < 1e-7 and r.points_w < 1e-8 and r.gamma < 1e-12
+        assert r.n_wrench == tp.size and r.hinge_moment < 1e-12 and r.wrench_settled < 1e-11
+        assert r.n_unexplained == 0
+    out = tmp_path / "out"
+    res = efw("analyze", str(bag), "--out", str(out), "--config", str(wing), "--cache-dir", str(cache), "--no-gif")
+    assert res.returncode == 0, res.stderr
+    assert "== /left_wing (left wing)" in res.stdout and "== /right_wing (right wing)" in res.stdout
+    # the reference: the scenario's own timeline every 1 ms from the first command to the last stamp
+    t_ns = np.arange(T0, int(tp[-1]) + 1, 1_000_000, dtype=np.int64)
+    st = tl.state(t_ns)
+    loads = HingeLoads.from_model(model)
+    ref = hinge_numbers((t_ns - T0) * 1e-9, st.gamma_dot, loads.moment(st.gamma_ddot, st.eta, st.eta_dot),
+                        loads.rigid_moment(st.gamma_ddot))
+    for ns in ("left_wing", "right_wing"):
+        rep = (out / ns / "report.md").read_text()
+        assert (out / ns / "hinge_moment.png").stat().st_size > 1000
+        m = re.search(r"peak \\\|M_h\\\| \[N·m\] \| (\S+) \| (\S+) \|", rep)
+        assert m, rep
+        assert float(m.group(1)) == pytest.approx(ref.peak_moment, rel=1e-3)
+        assert float(m.group(2)) == pytest.approx(ref.rigid_peak_moment, rel=1e-3)
+        m = re.search(r"RMS M_h \[N·m\] \| (\S+) \| (\S+) \|", rep)
+        assert float(m.group(1)) == pytest.approx(ref.rms_moment, rel=1e-3)
+        m = re.search(r"wing/hinge_wrench \((\d+) messages\): M_x (\S+) N·m", rep)
+        assert int(m.group(1)) == tp.size and float(m.group(2)) < 1e-12
+    assert ref.peak_moment > ref.rigid_peak_moment > 0
+    one = tmp_path / "one"
+    res = efw("analyze", str(bag), "--out", str(one), "--namespace", "right_wing", "--config", str(wing),
+              "--cache-dir", str(cache), "--no-gif")
+    assert res.returncode == 0, res.stderr
+    assert (one / "report.md").is_file() and "the right wing" in (one / "report.md").read_text()
+    assert "servo sizing: peak |M_h|" in res.stdout
+
+
+def test_a_wrong_or_early_recorded_wrench_is_found(tmp_path, small_wing):
+    """M_x off by 0.01 N·m in one message: reported and unexplained; a wrench computed before its
+    segment arrived (the previous segment continued, like its cloud) is recognised."""
+    _, model, _ = small_wing
+    bag = tmp_path / "bag"
+    write_bag(bag, model, wrench=True, perturb_wrench=40)
+    r = reevaluate(read_bag(bag), model)
+    assert r.hinge_moment == pytest.approx(0.01, rel=1e-6) and r.n_unexplained == 1
+    stale = tmp_path / "stale"
+    write_bag(stale, model, wrench=True, stale=3e-3)
+    r = reevaluate(read_bag(stale), model)
+    assert r.hinge_moment > 1e-6                       # it differs from the final history
+    assert r.n_extrapolated_wrench == 1 and r.n_unexplained == 0 and r.hinge_moment_settled < 1e-12

@@ -115,7 +115,7 @@ def test_interrupted_recording_leaves_a_readable_bag(tmp_path, sig):
     assert [int(m.velocity[0]) for m in js] == list(range(len(js)))
     assert all(m.position[0] == pytest.approx(0.001 * m.velocity[0], abs=1e-15) for m in js)
     assert set(meta) == {"/joint_states", "/servo/segment", "/wing/points", "/wing/modal_state",
-                         "/flap_angle_cmd", "/flap_sine_cmd"}
+                         "/wing/hinge_wrench", "/wing/mesh", "/flap_angle_cmd", "/flap_sine_cmd"}
 
 
 def test_sqlite3_transient_local_and_best_effort_publishers(tmp_path):
@@ -188,3 +188,39 @@ def test_a_topic_outside_efw_ros_is_subscribed_when_its_publisher_appears(tmp_pa
     got, meta = read(bag)
     texts = [m.data for _, m in got["/chatter"]]
     assert len(texts) >= 8 and texts == [f"m{k}" for k in range(10 - len(texts), 10)]
+
+
+def test_namespaces_record_each_wing_s_topics(tmp_path):
+    """efw record -n left_wing -n right_wing: the efw_ros topics under both namespaces, known before
+    their publishers appear (a late-joining transient-local segment is received), the mesh and the
+    wrench among them; nothing from the root namespace."""
+    from geometry_msgs.msg import WrenchStamped
+    from visualization_msgs.msg import Marker
+    seg_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    bag = tmp_path / "bag"
+    with RosHarness("pub_wings") as h:
+        segs = {ns: h.publisher(f"/{ns}/servo/segment", Float64MultiArray, seg_qos) for ns in ("left_wing", "right_wing")}
+        for ns, pub in segs.items():
+            pub.publish(Float64MultiArray(data=[1.0 if ns == "left_wing" else 2.0]))   # before the recorder
+        rec = start_recorder(bag, "-n", "left_wing", "-n", "/right_wing/")
+        with rec:
+            wrench = h.publisher("/left_wing/wing/hinge_wrench", WrenchStamped, 10)
+            mesh = h.publisher("/right_wing/wing/mesh", Marker, 10)
+            root = h.publisher("/wing/hinge_wrench", WrenchStamped, 10)
+            assert h.wait_for_subscribers(wrench, 1, 20) and h.wait_for_subscribers(mesh, 1, 20)
+            time.sleep(0.3)
+            for k in range(5):
+                wrench.publish(WrenchStamped())
+                mesh.publish(Marker(type=Marker.TRIANGLE_LIST, id=k))
+                root.publish(WrenchStamped())
+                time.sleep(0.02)
+            time.sleep(0.5)
+            assert rec.stop(signal.SIGINT) == 0, rec.output()
+    got, meta = read(bag)
+    assert len(got["/left_wing/wing/hinge_wrench"]) == 5 and [m.id for _, m in got["/right_wing/wing/mesh"]] == list(
+        range(5))
+    assert [list(m.data) for _, m in got["/left_wing/servo/segment"]] == [[1.0]]
+    assert [list(m.data) for _, m in got["/right_wing/servo/segment"]] == [[2.0]]
+    assert "/wing/hinge_wrench" not in meta
+    assert all(t.startswith(("/left_wing/", "/right_wing/")) for t in meta)
+    assert len(meta) == 16                      # the 8 efw_ros topics in each namespace

@@ -2,6 +2,10 @@
 ``ros2 bag record``) through ``rosbags`` and the Jazzy typestore, the efw_ros topics decoded into
 numpy arrays (``Recording``). No ROS import: the messages are decoded by
 ``efw_ros.interfaces.wire``, as the nodes decode them.
+
+A bag of two wings (efw_pair.launch.py: /left_wing/..., /right_wing/...) holds the efw_ros topics
+of several namespaces (``bag_namespaces``); ``read_bag(..., namespace=...)`` reads one of them.
+``wing/mesh`` is not read (it is for viewers; its cloud is ``wing/points``).
 """
 from __future__ import annotations
 
@@ -15,8 +19,21 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from ..core.errors import InputError
-from ..interfaces.topics import ANGLE_CMD, EFW_TOPICS, JOINT_STATES, MODAL_STATE, POINTS, SEGMENT, SINE_CMD
-from ..interfaces.wire import FLAP_JOINT, cloud_array, decode_segment, stamp_ns
+from ..interfaces.topics import (
+    ANGLE_CMD,
+    EFW_TOPICS,
+    HINGE_WRENCH,
+    JOINT_STATES,
+    MESH,
+    MODAL_STATE,
+    POINTS,
+    SEGMENT,
+    SINE_CMD,
+    efw_name,
+    namespaced,
+    topic_namespace,
+)
+from ..interfaces.wire import FLAP_JOINT, cloud_array, decode_segment, stamp_ns, wrench_array
 
 
 @dataclass
@@ -42,14 +59,28 @@ class Recording:
     eta_dot: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     angle_cmds: list = field(default_factory=list)           # [(recv_ns, angle)]
     sine_cmds: list = field(default_factory=list)            # [(recv_ns, [amplitude, frequency_hz, offset])]
+    wrench_t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))   # [F_x, F_y, F_z, M_x, M_y, M_z]
+    namespace: Optional[str] = None            # the namespace read (None: the only one)
 
     @property
     def n_nodes(self) -> int:
         return int(self.points.shape[1]) if self.points.ndim == 3 else 0
 
+    @property
+    def side(self) -> str:
+        """'left' if the recorded wing lies along +y (its first cloud's span, |γ| < 90°), else 'right'."""
+        if not self.points.shape[0]:
+            return "right"
+        return "left" if float(np.median(self.points[0, :, 1])) > 0 else "right"
 
-def _find_topic(names: Sequence[str], efw_name: str) -> Optional[str]:
-    """'/name' if present, else the single topic ending in '/name' (a namespaced run)."""
+
+def _find_topic(names: Sequence[str], efw_name: str, namespace: Optional[str] = None) -> Optional[str]:
+    """The topic ``efw_name`` in ``namespace``; without one, '/name' if present, else the single
+    topic ending in '/name' (a namespaced run)."""
+    if namespace is not None:
+        t = namespaced(namespace, efw_name)
+        return t if t in names else None
     fq = "/" + efw_name
     if fq in names:
         return fq
@@ -57,11 +88,7 @@ def _find_topic(names: Sequence[str], efw_name: str) -> Optional[str]:
     return ends[0] if len(ends) == 1 else None
 
 
-def read_bag(path, joint_name: str = FLAP_JOINT) -> Recording:
-    """Read and decode the efw_ros topics of the bag at ``path`` (a rosbag2 directory, or its
-    metadata.yaml). γ, γ̇ are the ``joint_states`` entries named ``joint_name`` (servo_node's
-    ``joint_name`` parameter), or the only entry of a one-joint message. Bad input raises
-    InputError('bag', ...)."""
+def _open(path):
     p = Path(path)
     if p.name == "metadata.yaml":
         p = p.parent
@@ -75,15 +102,44 @@ def read_bag(path, joint_name: str = FLAP_JOINT) -> Recording:
         reader.open()
     except Exception as exc:
         raise InputError("bag", f"cannot read {p}: {' '.join(str(exc).split())}") from None
+    return p, reader
+
+
+def namespaces_of(topics: Sequence[str]) -> list:
+    """The namespaces ('/', '/left_wing', ...) of the efw_ros wing and servo outputs among
+    ``topics``, sorted."""
+    outputs = (JOINT_STATES, SEGMENT, POINTS, MODAL_STATE, HINGE_WRENCH)
+    return sorted({topic_namespace(t) for t in topics if efw_name(t) in outputs})
+
+
+def bag_namespaces(path) -> list:
+    """The namespaces holding efw_ros node outputs in the bag at ``path`` (one per wing)."""
+    p, reader = _open(path)
+    try:
+        return namespaces_of([c.topic for c in reader.connections])
+    finally:
+        reader.close()
+
+
+def read_bag(path, joint_name: str = FLAP_JOINT, namespace: Optional[str] = None) -> Recording:
+    """Read and decode the efw_ros topics of the bag at ``path`` (a rosbag2 directory, or its
+    metadata.yaml), those in ``namespace`` if given (else the bag must hold one wing's). γ, γ̇ are
+    the ``joint_states`` entries named ``joint_name`` (servo_node's ``joint_name`` parameter), or
+    the only entry of a one-joint message. Bad input raises InputError('bag', ...)."""
+    p, reader = _open(path)
     try:
         conns = list(reader.connections)
         names = sorted({c.topic for c in conns})
         counts = {t: 0 for t in names}
         for c in conns:
             counts[c.topic] += int(c.msgcount)
+        spaces = namespaces_of(names)
+        if namespace is None and len(spaces) > 1:
+            raise InputError("bag", f"{p} holds the efw_ros topics of several namespaces {spaces}: "
+                                    "choose one (efw analyze --namespace NS; without it, efw analyze reads each)")
         found = {}
         for efw in EFW_TOPICS:
-            t = _find_topic(names, efw)
+            t = _find_topic(names, efw, namespace)
             if t is None:
                 continue
             types = {c.msgtype for c in conns if c.topic == t}
@@ -91,13 +147,14 @@ def read_bag(path, joint_name: str = FLAP_JOINT) -> Recording:
                 raise InputError("bag", f"topic {t} has type {sorted(types)}, expected {EFW_TOPICS[efw]}")
             found[efw] = t
         if not found:
-            raise InputError("bag", f"{p} holds none of the efw_ros topics {list(EFW_TOPICS)} (topics: {names})")
+            where = "" if namespace is None else f" in namespace {namespace!r}"
+            raise InputError("bag", f"{p} holds none of the efw_ros topics {list(EFW_TOPICS)}{where} (topics: {names})")
         storage = "mcap" if any(f.suffix == ".mcap" for f in p.iterdir()) else "sqlite3"
         rec = Recording(path=p, storage=storage, counts=counts, topic_names=found,
-                        bag_start_ns=int(reader.start_time), bag_end_ns=int(reader.end_time))
-        by_topic = {v: k for k, v in found.items()}
+                        bag_start_ns=int(reader.start_time), bag_end_ns=int(reader.end_time), namespace=namespace)
+        by_topic = {v: k for k, v in found.items() if k != MESH}
         wanted = [c for c in conns if c.topic in by_topic]
-        joint, clouds, modal = [], [], []
+        joint, clouds, modal, wrenches = [], [], [], []
         frame = ""
         mode_names: Optional[list] = None
         for conn, t_recv, raw in reader.messages(connections=wanted):
@@ -124,6 +181,8 @@ def read_bag(path, joint_name: str = FLAP_JOINT) -> Recording:
                 if names_m == mode_names:
                     modal.append((stamp_ns(msg.header.stamp), np.array(msg.position, float),
                                   np.array(msg.velocity, float)))
+            elif efw == HINGE_WRENCH:
+                wrenches.append((stamp_ns(msg.header.stamp), wrench_array(msg)))
             elif efw == ANGLE_CMD:
                 rec.angle_cmds.append((int(t_recv), float(msg.data)))
             elif efw == SINE_CMD:
@@ -152,5 +211,9 @@ def read_bag(path, joint_name: str = FLAP_JOINT) -> Recording:
         rec.modal_t_ns = np.array([m[0] for m in modal], np.int64)
         rec.eta = np.stack([m[1] for m in modal])
         rec.eta_dot = np.stack([m[2] for m in modal])
+    if wrenches:
+        wrenches.sort(key=lambda r: r[0])
+        rec.wrench_t_ns = np.array([w[0] for w in wrenches], np.int64)
+        rec.wrench = np.stack([w[1] for w in wrenches])
     rec.segments.sort(key=lambda s: (s[1].t0_ns, s[0]))
     return rec

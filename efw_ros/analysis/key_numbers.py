@@ -1,5 +1,6 @@
 """Key numbers of a recorded run: the sample nodes (LE tip, TE tip, mid-span), the scenario's start
-(the first commanded segment) and the peaks and residual of the recorded elastic displacement.
+(the first commanded segment), the peaks and residual of the recorded elastic displacement, and
+the servo-sizing numbers of the hinge moment (``hinge_series``, ``core.hinge.hinge_numbers``).
 """
 from __future__ import annotations
 
@@ -8,7 +9,11 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
+from ..core.hinge import HingeLoads
 from ..core.timeline import NS, starts_at_rest
+
+#: the hinge moment is evaluated on this grid [ns] for the sizing numbers and the figure
+HINGE_STEP_NS = 1_000_000
 
 
 def grid_shape(model) -> Tuple[int, int]:
@@ -65,3 +70,27 @@ def key_numbers(t_ns: np.ndarray, w: np.ndarray, nodes: Dict[str, int], t_ref_ns
     return KeyNumbers(t_ref_ns=int(t_ref_ns), peak_w=float(w[k, j]), peak_node=int(j), peak_t=float(t[k]),
                       tip_peak_w=float(w[kt, tip]), tip_peak_t=float(t[kt]), residual_tip_w=float(w[-1, tip]),
                       residual_max_w=float(np.max(np.abs(w[-1]))), end_t=float(t[-1]), sample_peaks=peaks)
+
+
+@dataclass
+class HingeSeries:
+    """M_h(t) of a replayed run on a uniform grid: ``t`` [s from t_ref], γ̇ [rad/s], M_h and the
+    rigid wing's I_xx γ̈ [N·m]."""
+
+    t: np.ndarray
+    gamma_dot: np.ndarray
+    hinge_moment: np.ndarray
+    rigid_moment: np.ndarray
+
+
+def hinge_series(timeline, model, t_ref_ns: int, t_end_ns: int, step_ns: int = HINGE_STEP_NS) -> HingeSeries:
+    """The hinge moment M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §9) of the replayed ``timeline``
+    every ``step_ns`` from ``t_ref_ns`` to ``t_end_ns`` (the closed form, not the recorded samples:
+    the peaks do not depend on the publication rate). InputError if the model has no I_xx."""
+    loads = HingeLoads.from_model(model)
+    loads.require("torque_x")
+    t_ns = np.arange(int(t_ref_ns), int(t_end_ns) + 1, int(step_ns), dtype=np.int64)
+    st = timeline.state(t_ns)
+    return HingeSeries(t=(t_ns - np.int64(t_ref_ns)) * NS, gamma_dot=np.asarray(st.gamma_dot),
+                       hinge_moment=loads.moment(st.gamma_ddot, st.eta, st.eta_dot),
+                       rigid_moment=loads.rigid_moment(st.gamma_ddot))

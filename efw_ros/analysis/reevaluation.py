@@ -6,7 +6,9 @@ The replay chains the segments the way ``wing_node`` does, with the same
 ``core.timeline.SegmentFollower``: the first segment starts a ``Timeline`` with the modes at
 rest; each next one continues it at its t0 from the modal state there and the servo state the
 segment carries (re-synchronised if a segment is missing from the bag). The replay sorts the
-segments by t0: it assumes the clock did not jump back during the recording.
+segments by t0: it assumes the clock did not jump back during the recording. A left wing's
+clouds and wrench are compared with the mirror image (``Recording.side``); a recorded
+``wing/hinge_wrench`` with ``core.hinge.HingeLoads`` of the replayed state.
 """
 from __future__ import annotations
 
@@ -17,7 +19,8 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.kinematics import deformed_wing
+from ..core.hinge import COMPONENTS, HingeLoads
+from ..core.kinematics import deformed_wing, wrench_mirror
 from ..core.response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT
 from ..core.timeline import NS, SegmentFollower, State
 from ..interfaces.topics import SEGMENT
@@ -69,6 +72,7 @@ W_TOL = 5e-8         # m: float32 w likewise (|w| below ~0.4 m). Both are checke
                      # new closed form (the absolute motion is continuous to second order: rigid
                      # rotation and elastic response shift in opposite directions), but not w
 ETA_TOL = 1e-9       # relative to max |η|
+WRENCH_TOL = 1e-9    # relative to the largest recorded |component|: float64 of the same closed form
 
 
 @dataclass
@@ -91,8 +95,13 @@ class Reevaluation:
     eta_rel_settled: float = math.nan
     n_extrapolated: int = 0          # clouds
     n_extrapolated_eta: int = 0      # modal states
-    n_unexplained: int = 0           # clouds or modal states equal to neither
+    n_unexplained: int = 0           # clouds, modal states or wrenches equal to neither
     resynchronised: int = 0          # segments whose servo state did not follow on (one missing)
+    hinge_moment: float = math.nan          # N·m: |recorded M_x − closed form| (wing/hinge_wrench)
+    hinge_moment_settled: float = math.nan
+    wrench_settled: float = math.nan        # N or N·m: over all six components, without the extrapolated
+    n_wrench: int = 0
+    n_extrapolated_wrench: int = 0
 
 
 def extrapolated_state(timeline, t_ns: np.ndarray) -> State:
@@ -115,10 +124,16 @@ def extrapolated_state(timeline, t_ns: np.ndarray) -> State:
     return State(t_ns, gamma, gamma_dot, gamma_ddot, eta, eta_dot)
 
 
-def closed_form_points(model, state: State) -> Tuple[np.ndarray, np.ndarray]:
-    """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) of the wing at the timeline ``state`` (Eq.
-    58–62), the way wing_node computes them."""
-    return deformed_wing(model.nodes, model.shapes, state.eta, state.gamma)
+def closed_form_points(model, state: State, side: str = "right") -> Tuple[np.ndarray, np.ndarray]:
+    """(xyz (n_t, n_nodes, 3), w (n_t, n_nodes)) of the ``side`` wing at the timeline ``state``
+    (Eq. 58–62), the way wing_node computes them."""
+    return deformed_wing(model.nodes, model.shapes, state.eta, state.gamma, side=side)
+
+
+def closed_form_wrench(loads: HingeLoads, state: State, side: str = "right") -> np.ndarray:
+    """(n_t, 6) hinge wrench on the ``side`` wing at the timeline ``state``, as wing_node publishes it."""
+    w = loads.wrench(state.gamma, state.gamma_dot, state.gamma_ddot, state.eta, state.eta_dot)
+    return (w * wrench_mirror(side)[:, None]).T
 
 
 def _largest(d: np.ndarray, keep: np.ndarray) -> float:
@@ -149,8 +164,9 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         out.eta_rel_settled = _largest(d, ~extrap) / scale
         out.n_extrapolated_eta = int(np.sum(extrap))
         out.n_unexplained += int(np.sum(off & ~extrap))
+    side = rec.side
     if rec.points_t_ns.size:
-        xyz, w = closed_form_points(model, tl.state(rec.points_t_ns))
+        xyz, w = closed_form_points(model, tl.state(rec.points_t_ns), side)
         dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
         dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
         off = (dx > POINT_TOL) | (dw > W_TOL)
@@ -158,12 +174,32 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         if np.any(off):
             se = extrapolated_state(tl, rec.points_t_ns[off])
             ok = ~np.isnan(se.gamma)
-            xe, we = closed_form_points(model, replace(se, gamma=np.nan_to_num(se.gamma), eta=np.nan_to_num(se.eta)))
+            xe, we = closed_form_points(model, replace(se, gamma=np.nan_to_num(se.gamma), eta=np.nan_to_num(se.eta)),
+                                        side)
             de = np.abs(xe - rec.points[off, :, :3]).max(axis=(1, 2))
             dwe = np.abs(we - rec.points[off, :, 3]).max(axis=1)
             extrap[off] = ok & (de <= POINT_TOL) & (dwe <= W_TOL)
         out.points_xyz, out.points_w = float(np.max(dx)), float(np.max(dw))
         out.points_xyz_settled, out.points_w_settled = _largest(dx, ~extrap), _largest(dw, ~extrap)
         out.n_extrapolated = int(np.sum(extrap))
+        out.n_unexplained += int(np.sum(off & ~extrap))
+    loads = HingeLoads.from_model(model)
+    if rec.wrench_t_ns.size and loads.available == COMPONENTS:
+        ref = closed_form_wrench(loads, tl.state(rec.wrench_t_ns), side)
+        d = np.abs(ref - rec.wrench)
+        scale = max(float(np.max(np.abs(rec.wrench))), 1e-300)
+        off = d.max(axis=1) > WRENCH_TOL * scale
+        extrap = np.zeros_like(off)
+        if np.any(off):
+            se = extrapolated_state(tl, rec.wrench_t_ns[off])
+            fill = replace(se, **{k: np.nan_to_num(getattr(se, k)) for k in
+                                  ("gamma", "gamma_dot", "gamma_ddot", "eta", "eta_dot")})
+            de = np.abs(closed_form_wrench(loads, fill, side) - rec.wrench[off]).max(axis=1)
+            extrap[off] = ~np.isnan(se.gamma) & (de <= WRENCH_TOL * scale)
+        out.n_wrench = int(rec.wrench_t_ns.size)
+        out.hinge_moment = float(np.max(d[:, 3]))
+        out.hinge_moment_settled = _largest(d[:, 3], ~extrap)
+        out.wrench_settled = _largest(d.max(axis=1), ~extrap)
+        out.n_extrapolated_wrench = int(np.sum(extrap))
         out.n_unexplained += int(np.sum(off & ~extrap))
     return out

@@ -1,5 +1,6 @@
 """The whole analysis of a recorded run (``efw analyze``, ``efw demo``): read the bag, re-evaluate
-it, the key numbers, the figures and the GIF, and ``report.md`` with the numbers.
+it, the key numbers, the servo-sizing numbers of the hinge moment, the figures and the GIF, and
+``report.md`` with the numbers.
 """
 from __future__ import annotations
 
@@ -10,13 +11,15 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from ..core.hinge import HingeLoads, HingeNumbers, hinge_numbers
 from ..core.resources import writable_dir
 from ..core.timeline import NS
-from ..interfaces.topics import JOINT_STATES, MODAL_STATE, POINTS
+from ..interfaces.topics import HINGE_WRENCH, JOINT_STATES, MODAL_STATE, POINTS, topic_namespace
 from .bag import Recording, read_bag
 from .figures import animate, plot_first_cycle, plot_flap_angle, plot_node_histories
-from .key_numbers import KeyNumbers, key_numbers, sample_nodes, scenario_start_ns
-from .reevaluation import POINT_TOL, W_TOL, Reevaluation, check_model, reevaluate, replay_timeline, unique_segments
+from .hinge_figures import plot_hinge_moment
+from .key_numbers import HINGE_STEP_NS, KeyNumbers, hinge_series, key_numbers, sample_nodes, scenario_start_ns
+from .reevaluation import POINT_TOL, W_TOL, WRENCH_TOL, Reevaluation, check_model, reevaluate, replay_timeline, unique_segments
 
 
 @dataclass
@@ -29,6 +32,8 @@ class Analysis:
     nodes: Dict[str, int]
     files: List[Path]
     segments: list
+    hinge: Optional[HingeNumbers] = None     # servo sizing over [t_ref, end of the recording]
+    hinge_span_s: float = math.nan           # that span [s]
 
 
 def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> Analysis:
@@ -38,10 +43,18 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     out = writable_dir(out_dir)
     check_model(rec, model)
     segments = unique_segments(rec)
-    reev = reevaluate(rec, model, replay_timeline(segments, model))
+    follower = replay_timeline(segments, model)
+    reev = reevaluate(rec, model, follower)
     nodes = sample_nodes(model)
     t_ref = scenario_start_ns(segments)
     files = [plot_flap_angle(rec, segments, t_ref, out / "demo_flap_angle.png")]
+    hinge, span = None, math.nan
+    t_end = max([int(a[-1]) for a in (rec.joint_t_ns, rec.points_t_ns, rec.modal_t_ns) if a.size], default=0)
+    if "torque_x" in HingeLoads.from_model(model).available and t_end > t_ref + HINGE_STEP_NS:
+        hs = hinge_series(follower.timeline, model, t_ref, t_end)
+        hinge, span = hinge_numbers(hs.t, hs.gamma_dot, hs.hinge_moment, hs.rigid_moment), float(hs.t[-1])
+        files.append(plot_hinge_moment(hs.t, hs.hinge_moment, hs.rigid_moment, out / "hinge_moment.png",
+                                       gamma_dot=hs.gamma_dot))
     key = None
     if rec.points_t_ns.size:
         key = key_numbers(rec.points_t_ns, rec.points[:, :, 3].astype(np.float64), nodes, t_ref)
@@ -49,11 +62,18 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
         files.append(plot_first_cycle(rec, segments, model, t_ref, out / "demo_first_cycle.png"))
         if gif:
             files.append(animate(rec, model, t_ref, out / "demo_wing.gif"))
-    result = Analysis(rec, key, reev, nodes, files, segments)
+    result = Analysis(rec, key, reev, nodes, files, segments, hinge, span)
     report = out / "report.md"
     report.write_text(render_report(result, model, model_label))
     files.append(report)
     return result
+
+
+def sizing_line(h: HingeNumbers) -> str:
+    """One line of the servo-sizing numbers (efw analyze, efw demo)."""
+    return (f"servo sizing: peak |M_h| {h.peak_moment:.4f} N·m (rigid wing {h.rigid_peak_moment:.4f}), "
+            f"RMS {h.rms_moment:.4f} N·m ({h.rigid_rms_moment:.4f}), peak power {h.peak_power:.4f} W "
+            f"({h.rigid_peak_power:.4f})")
 
 
 def _mm(v: float) -> str:
@@ -64,14 +84,18 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
     """report.md: message counts and rates, the servo segments, key numbers, re-evaluation."""
     rec, k, r = a.recording, a.key, a.reevaluation
     t_ref = scenario_start_ns(a.segments)
-    lines = [f"# efw_ros run: {rec.path.name}", "",
+    title = rec.path.name + (f" {rec.namespace}" if rec.namespace not in (None, "/") else "")
+    lines = [f"# efw_ros run: {title}", "",
              f"Bag `{rec.path}` ({rec.storage}), {(rec.bag_end_ns - rec.bag_start_ns) * NS:.2f} s recorded. "
              f"Modal model: {model_label or model.source}, {model.n_modes} modes, {model.n_nodes} nodes "
-             f"(f1 = {model.frequencies_hz[0]:.3f} Hz). Times are from the first command (t = 0).", "",
+             f"(f1 = {model.frequencies_hz[0]:.3f} Hz), the {rec.side} wing. Times are from the first command "
+             "(t = 0).", "",
              "## Messages", "", "| topic | messages | rate from the stamps [Hz] |", "|---|---:|---:|"]
     stamps = {rec.topic_names.get(JOINT_STATES): rec.joint_t_ns, rec.topic_names.get(POINTS): rec.points_t_ns,
-              rec.topic_names.get(MODAL_STATE): rec.modal_t_ns}
+              rec.topic_names.get(MODAL_STATE): rec.modal_t_ns, rec.topic_names.get(HINGE_WRENCH): rec.wrench_t_ns}
     for topic, n in rec.counts.items():
+        if rec.namespace is not None and topic_namespace(topic) not in (None, rec.namespace):
+            continue                                  # another wing's
         t = stamps.get(topic)
         rate = f"{(t.size - 1) / ((t[-1] - t[0]) * NS):.1f}" if t is not None and t.size > 2 else ""
         lines.append(f"| `{topic}` | {n} | {rate} |")
@@ -94,6 +118,19 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
                   "| node | index | peak w | at t [s] |", "|---|---:|---:|---:|"]
         for name, (w, t) in k.sample_peaks.items():
             lines.append(f"| {name} | {a.nodes[name]} | {_mm(w)} | {t:.3f} |")
+    if a.hinge is not None:
+        h = a.hinge
+        lines += ["", "## Servo sizing: the hinge moment", "",
+                  f"M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §9), the moment the servo applies on the wing in the "
+                  f"sense of positive γ, from the closed form replayed from the recorded segments every "
+                  f"{HINGE_STEP_NS * 1e-6:g} ms over t = 0 … {a.hinge_span_s:.3f} s; the rigid wing: I_xx γ̈ "
+                  f"(I_xx = {model.inertia_hinge:.6g} kg·m²). Figure: `hinge_moment.png`.", "",
+                  "| | elastic wing | rigid wing | ratio |", "|---|---:|---:|---:|"]
+        for label, elastic, rigid in (("peak \\|M_h\\| [N·m]", h.peak_moment, h.rigid_peak_moment),
+                                      ("RMS M_h [N·m]", h.rms_moment, h.rigid_rms_moment),
+                                      ("peak \\|M_h γ̇\\| [W]", h.peak_power, h.rigid_peak_power)):
+            ratio = f"{elastic / rigid:.3f}" if rigid > 0 else ""
+            lines.append(f"| {label} | {elastic:.4f} | {rigid:.4f} | {ratio} |")
     lines += ["", "## Re-evaluation: recorded vs closed form at the recorded stamps", "",
               "Largest |recorded − closed form| (timeline replayed from the recorded `servo/segment`"
               f" messages; {r.resynchronised} re-synchronised):", "",
@@ -104,6 +141,10 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
               f"node before a new segment had reached it: they equal the previous segment's closed form "
               f"continued (to {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
               f"w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|",
+              *([f"- {HINGE_WRENCH} ({r.n_wrench} messages): M_x {r.hinge_moment:.3e} N·m; without the "
+                 f"{r.n_extrapolated_wrench} evaluated before their segment: M_x {r.hinge_moment_settled:.3e} N·m, "
+                 f"all six components {r.wrench_settled:.3e} (tolerance {WRENCH_TOL:g} of the largest)"]
+                if r.n_wrench else []),
               f"- messages equal to neither: {r.n_unexplained}", "",
               "## Files", ""]
     lines += [f"- `{f.name}`" for f in a.files]

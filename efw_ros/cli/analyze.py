@@ -1,12 +1,17 @@
-"""``efw analyze``: figures, animation and report of a recorded efw_ros run (a rosbag2 bag)."""
+"""``efw analyze``: figures, animation and report of a recorded efw_ros run (a rosbag2 bag).
+
+A bag of several wings (efw_pair.launch.py: /left_wing/..., /right_wing/...) is analysed wing by
+wing, each into OUT/<namespace>/; ``--namespace`` picks one."""
 from __future__ import annotations
 
-from ..analysis.bag import read_bag
-from ..analysis.report import analyze
+from pathlib import Path
+
+from ..analysis.bag import bag_namespaces, read_bag
+from ..analysis.report import analyze, sizing_line
 from ..core.model_sources import wing_modal_model
 from ..interfaces.wire import FLAP_JOINT
 
-HELP = "analyse a recorded run (rosbag2 bag, mcap or sqlite3): figures, GIF, report.md, re-evaluation"
+HELP = "analyse a recorded run (rosbag2 bag, mcap or sqlite3): figures, GIF, report.md, re-evaluation, servo sizing"
 
 
 def add_arguments(p) -> None:
@@ -21,25 +26,46 @@ def add_arguments(p) -> None:
                    help="the wing node's modal_damping: one value or one per mode (default 0.07)")
     p.add_argument("--cache-dir", default="", help="modal-solve cache (default $EFW_CACHE_DIR or ~/.cache/efw_ros)")
     p.add_argument("--joint-name", default=FLAP_JOINT,
-                   help=f"servo_node's joint_name: the joint_states entry that is the flap angle (default {FLAP_JOINT})")
+                   help=f"servo_node's joint_name: the joint_states entry that is the flap angle (default {FLAP_JOINT}; "
+                        "a joint_states message of one joint is taken whatever its name)")
+    p.add_argument("--namespace", "-n", default=None, metavar="NS",
+                   help="the wing's namespace in the bag (e.g. left_wing); default: every namespace holding efw_ros "
+                        "outputs, each into OUT/<namespace>/")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
 
 
-def run(args) -> int:
-    rec = read_bag(args.bag, joint_name=args.joint_name)
+def _one(args, namespace, out) -> None:
+    rec = read_bag(args.bag, joint_name=args.joint_name, namespace=namespace)
     n_modes = args.n_modes
     if n_modes is None:
         n_modes = int(rec.eta.shape[1]) if rec.eta.size else 10
     model = wing_modal_model(args.config or "", args.modes or "", n_modes, args.damping, args.cache_dir)
     label = args.modes or args.config or "installed rrs_wing.yaml (FEM)"
-    result = analyze(rec, args.out, model, gif=not args.no_gif, model_label=label)
-    k, r = result.key, result.reevaluation
+    result = analyze(rec, out, model, gif=not args.no_gif, model_label=label)
+    k, r, h = result.key, result.reevaluation, result.hinge
+    if namespace not in (None, "/"):
+        print(f"== {namespace} ({rec.side} wing)")
     for f in result.files:
         print(f"wrote {f}")
     if k is not None:
         print(f"peak elastic displacement {1e3 * k.peak_w:+.3f} mm (node {k.peak_node}) at t = {k.peak_t:.3f} s; "
               f"residual TE tip {1e3 * k.residual_tip_w:+.4f} mm at t = {k.end_t:.2f} s")
+    if h is not None:
+        print(sizing_line(h))
+    wrench = (f", hinge M_x {r.hinge_moment_settled:.2e} N·m" if r.n_wrench else "")
     print(f"re-evaluation, largest |recorded - closed form|: gamma {r.gamma:.2e} rad, "
-          f"points xyz {r.points_xyz_settled:.2e} m, w {r.points_w_settled:.2e} m "
+          f"points xyz {r.points_xyz_settled:.2e} m, w {r.points_w_settled:.2e} m{wrench} "
           f"({r.n_extrapolated} cloud(s) computed before their segment arrived; {r.n_unexplained} unexplained)")
+
+
+def run(args) -> int:
+    if args.namespace is not None:
+        _one(args, "/" + args.namespace.strip("/"), args.out)
+        return 0
+    spaces = bag_namespaces(args.bag)
+    if len(spaces) <= 1:
+        _one(args, None, args.out)
+        return 0
+    for ns in spaces:
+        _one(args, ns, Path(args.out) / (ns.strip("/").replace("/", "_") or "root"))
     return 0

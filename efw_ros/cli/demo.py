@@ -23,7 +23,7 @@ import yaml
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from ..analysis.report import analyze
+from ..analysis.report import analyze, sizing_line
 from ..core.errors import InputError
 from ..core.model_sources import default_cache_dir, modal_model_for, wing_modal_model
 from ..core.resources import installed_config, writable_dir
@@ -254,7 +254,10 @@ def run(args) -> int:
         if k is not None:
             print(f"peak elastic displacement {1e3 * k.peak_w:+.2f} mm at node {k.peak_node}, t = {k.peak_t:.2f} s; "
                   f"residual TE tip deflection {1e3 * k.residual_tip_w:+.4f} mm at t = {k.end_t:.2f} s")
-        print(f"recorded vs closed form: gamma {r.gamma:.1e} rad, points {r.points_xyz_settled:.1e} m, "
+        if result.hinge is not None:
+            print(sizing_line(result.hinge))
+        wrench = f", hinge M_x {r.hinge_moment_settled:.1e} N·m" if r.n_wrench else ""
+        print(f"recorded vs closed form: gamma {r.gamma:.1e} rad, points {r.points_xyz_settled:.1e} m{wrench}, "
               f"{r.n_unexplained} message(s) unexplained")
         print(f"report: {out / 'report.md'}")
         status = 0

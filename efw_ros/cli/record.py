@@ -1,10 +1,12 @@
-"""``efw record``: record efw_ros topics into a rosbag2 bag (mcap or sqlite3) without rosbag2."""
+"""``efw record``: record efw_ros topics into a rosbag2 bag (mcap or sqlite3) without rosbag2.
+``--namespace NS`` (repeatable) records them under each namespace: two wings of
+efw_pair.launch.py are ``-n left_wing -n right_wing``."""
 from __future__ import annotations
 
 import signal
 import sys
 
-from ..interfaces.topics import EFW_TOPICS
+from ..interfaces.topics import EFW_TOPICS, namespaced
 from ..ros.recorder import STORAGES, record
 
 HELP = "record efw_ros topics into a rosbag2 bag (mcap or sqlite3) until --duration or Ctrl-C"
@@ -16,6 +18,9 @@ def add_arguments(p) -> None:
     p.add_argument("--out", "-o", required=True, help="bag directory to create (must not exist)")
     p.add_argument("--storage", choices=STORAGES, default="mcap", help="storage plugin (default mcap)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--namespace", "-n", action="append", default=[], metavar="NS",
+                   help="record the topics (relative ones) under this namespace; repeat for several wings "
+                        "(efw_pair.launch.py: -n left_wing -n right_wing)")
 
 
 def run(args) -> int:
@@ -25,7 +30,10 @@ def run(args) -> int:
     def first(topic):
         print(f"efw record: first message on {topic}", flush=True)
 
-    counts = record(args.out, args.topics or None, storage=args.storage, duration=args.duration,
+    topics = args.topics or None
+    if args.namespace:
+        topics = [namespaced(ns, t) for ns in args.namespace for t in (args.topics or EFW_TOPICS)]
+    counts = record(args.out, topics, storage=args.storage, duration=args.duration,
                     ready=ready, on_first_message=first)
     # the bag is closed: a second Ctrl-C while the counts print changes nothing
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -9,6 +9,8 @@
 - Wing points: sensor_msgs/PointCloud2 with float32 fields ``POINT_FIELD_NAMES`` (x, y, z, w) at
   offsets 0, 4, 8, 12, point_step 16, height 1, width = number of nodes in the model's node
   order, little-endian, dense (``cloud_array``).
+- Hinge wrench: geometry_msgs/WrenchStamped, force and torque the hinge applies on the wing
+  (``wrench_array``: [F_x, F_y, F_z, M_x, M_y, M_z]).
 
 The decoders only read attributes, so they accept rclpy messages and those ``rosbags``
 deserialises alike: the nodes and the bag analysis decode with the same code. Building rclpy
@@ -108,3 +110,11 @@ def cloud_array(msg) -> np.ndarray:
     raw = bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data.tobytes()
     a = np.frombuffer(raw, dtype=order + "f4").reshape(int(msg.height) * int(msg.width), 4)
     return a.astype(np.float64)
+
+
+# -- hinge wrench ------------------------------------------------------------------------------
+def wrench_array(msg) -> np.ndarray:
+    """[F_x, F_y, F_z, M_x, M_y, M_z] of a geometry_msgs/WrenchStamped (or Wrench)."""
+    w = getattr(msg, "wrench", msg)
+    f, m = w.force, w.torque
+    return np.array([f.x, f.y, f.z, m.x, m.y, m.z], dtype=np.float64)

@@ -28,7 +28,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ..core.errors import InputError
-from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS
+from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS, efw_name
 
 NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
@@ -128,8 +128,8 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             self._efw_types: Dict[str, str] = {}
             self._wanted = [_fq(t) for t in topics]
             for t in self._wanted:
-                if t.lstrip("/") in EFW_TOPICS:
-                    self._efw_types[t] = EFW_TOPICS[t.lstrip("/")]
+                if efw_name(t) is not None:      # an efw_ros topic in any namespace
+                    self._efw_types[t] = EFW_TOPICS[efw_name(t)]
             self._check_graph()
             self.create_timer(0.2, self._check_graph)
 
@@ -169,7 +169,7 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
                         # incompatible with a publisher: subscribe again with what every one offers
                         self._subscribe(topic, msgtype, reliable and current[0], transient and current[1])
                 elif topic not in self._efw_qos and msgtype is not None:
-                    self._subscribe(topic, msgtype, True, topic.lstrip("/") in TRANSIENT_LOCAL_TOPICS)
+                    self._subscribe(topic, msgtype, True, efw_name(topic) in TRANSIENT_LOCAL_TOPICS)
 
     return RecorderNode()
 

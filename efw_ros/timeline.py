@@ -12,8 +12,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from .errors import InputError, require_array, require_finite
-from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, model_key
+from .errors import InputError, require_finite
+from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, WingModes
 from .servo import FlapCommand, Servo, require_command, require_servo
 
 NS = 1e-9
@@ -56,40 +56,30 @@ class Timeline:
     """Exact servo + modal response under a sequence of commands.
 
     ``Timeline(servo, omega, zeta, gim)`` starts at ``t0_ns`` from (γ0, γ̇0, η0, η̇0) (default: rest)
-    under ``initial_command`` (default: hold γ0). ``generalised_force_coeff`` (φ_r at a node)
-    switches to the point-force variant of ``SegmentResponse`` (commands are then forces [N],
-    ``servo``/``gim`` may be None). ``max_segments`` bounds the kept history (oldest dropped).
+    under ``initial_command`` (default: hold γ0). ``max_segments`` bounds the kept history (oldest
+    dropped). The modes are validated once (``response.WingModes``); every segment is built by
+    ``WingModes.segment``, which validates the command, the servo and the initial state.
     """
 
-    def __init__(self, servo: Optional[Servo], omega, zeta, gim, *, t0_ns: int = 0, gamma0: float = 0.0,
+    def __init__(self, servo: Servo, omega, zeta, gim, *, t0_ns: int = 0, gamma0: float = 0.0,
                  gamma_dot0: float = 0.0, eta0=None, eta_dot0=None, initial_command: Optional[FlapCommand] = None,
-                 max_segments: Optional[int] = None, generalised_force_coeff=None):
-        self.omega = require_array("omega", omega, None, positive=True)
-        n = self.omega.shape[0]
-        self.zeta = require_array("zeta", zeta, n, broadcast=True, nonnegative=True)
-        self.force_coeff = None if generalised_force_coeff is None else require_array(
-            "generalised_force_coeff", generalised_force_coeff, n, broadcast=True)
-        if self.force_coeff is None:
-            servo = require_servo("servo", servo)
-            self.gim = require_array("gim", gim, n, broadcast=True)
-        else:
-            self.gim = None if gim is None else require_array("gim", gim, n, broadcast=True)
+                 max_segments: Optional[int] = None):
+        self.modes = WingModes(omega, zeta, gim)
+        self.omega, self.zeta, self.gim = self.modes.omega, self.modes.zeta, self.modes.gim
+        n = self.n_modes = self.modes.n_modes
+        servo = require_servo("servo", servo)
         if max_segments is not None:
             if isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer)) or max_segments < 1:
                 raise InputError("max_segments", f"must be an integer >= 1, got {max_segments!r}")
             max_segments = int(max_segments)
         self.max_segments = max_segments
-        self.n_modes = n
-        self._coupling = self.gim if self.force_coeff is None else self.force_coeff
-        self._mkey = model_key(self.omega, self.zeta, self._coupling)
         gamma0 = require_finite("gamma0", gamma0)
         cmd = FlapCommand.hold(gamma0) if initial_command is None else require_command("initial_command", initial_command)
-        eta0 = np.zeros(n) if eta0 is None else require_array("eta0", eta0, n, broadcast=True)
-        eta_dot0 = np.zeros(n) if eta_dot0 is None else require_array("eta_dot0", eta_dot0, n, broadcast=True)
         self._segments: List[Segment] = []
         self._starts: List[int] = []
         self._dropped = False
-        self._push(_int_ns("t0_ns", t0_ns), cmd, servo, gamma0, require_finite("gamma_dot0", gamma_dot0), eta0, eta_dot0)
+        self._n = n
+        self._push(_int_ns("t0_ns", t0_ns), cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
 
     @classmethod
     def from_model(cls, model, servo: Optional[Servo], **kwargs) -> "Timeline":
@@ -98,8 +88,7 @@ class Timeline:
 
     # -- segments ----------------------------------------------------------------------------
     def _make(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
-        resp = SegmentResponse._checked(servo, cmd, gamma0, gamma_dot0, self.omega, self.zeta, self.gim, self._coupling,
-                                        eta0, eta_dot0, self.force_coeff is not None, self._mkey)
+        resp = self.modes.segment(servo, cmd, gamma0, gamma_dot0, eta0, eta_dot0)
         return Segment(t0_ns, cmd, resp.servo, resp.gamma0, resp.gamma_dot0, resp.eta0, resp.eta_dot0, resp)
 
     def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
@@ -134,20 +123,12 @@ class Timeline:
         at ``t_ns`` with given values (e.g. a servo's published ones, after a missed segment); η, η̇
         carry over exactly either way. A time equal to the last start replaces that segment's
         command (from its initial state); an earlier time raises InputError and leaves the
-        timeline unchanged."""
+        timeline unchanged (as does any bad argument: ``WingModes.segment`` validates them
+        before anything changes)."""
         t_ns = _int_ns("t_ns", t_ns)
-        cmd = require_command("command", cmd)
         last = self._segments[-1]
         if servo is None:
             servo = last.servo
-        elif self.force_coeff is None:
-            servo = require_servo("servo", servo)
-        if self.force_coeff is not None and (gamma0 is not None or gamma_dot0 is not None):
-            raise InputError("gamma0", "a point-force timeline has no servo state")
-        if gamma0 is not None:
-            gamma0 = require_finite("gamma0", gamma0)
-        if gamma_dot0 is not None:
-            gamma_dot0 = require_finite("gamma_dot0", gamma_dot0)
         if t_ns < last.t0_ns:
             raise InputError("t_ns", f"{t_ns} is before the last command at {last.t0_ns} ns")
         if t_ns == last.t0_ns:

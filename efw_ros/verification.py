@@ -7,7 +7,7 @@ direct transient of the full-order finite-element model.
   damping as the closed form, on *all* modes of the full model: C = M Φ diag(2ζω) Φᵀ M (Φ from a
   dense eigensolution, ΦᵀMΦ = I), or C = 0 with ``zeta=0``.
 - Closed form: Eq. 9 with the generalised force N_r = φ_r(c) f(t) (Eq. 10 for a point force) on
-  the first ``n_modes`` modes from rest (``response.SegmentResponse``, point-force variant),
+  the first ``n_modes`` modes from rest (``point_force.PointForceResponse``),
   summed as w_c = Σ φ_r(c) η_r (Eq. 2).
 
 Point c is the node of largest first-mode displacement (the trailing-edge tip of the paper's wing),
@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import InputError, require_finite
-from .response import SegmentResponse
+from .point_force import PointForceResponse
 from .servo import FlapCommand
 
 FORCE_AMPLITUDE = 0.1      # N  (Section 5.3)
@@ -124,8 +124,8 @@ def point_force_check(cfg, n_modes: int = 10, zeta: float = 0.07, dt: float = 1e
         c = (mphi * (2.0 * zeta * np.sqrt(np.maximum(lam, 0.0)))) @ mphi.T
     w_full = newmark_point_force(fe.K, fe.M, c, dof, force, DURATION, dt)
     t = np.arange(w_full.shape[0]) * dt
-    resp = SegmentResponse(None, FlapCommand.sine(FORCE_AMPLITUDE, FORCE_FREQUENCY_HZ), omega=model.omega,
-                           zeta=np.full(model.n_modes, zeta), generalised_force_coeff=model.shapes[:, node])
+    resp = PointForceResponse(FlapCommand.sine(FORCE_AMPLITUDE, FORCE_FREQUENCY_HZ), model.omega,
+                              np.full(model.n_modes, zeta), model.shapes[:, node])
     w_cf = model.shapes[:, node] @ resp.evaluate(t)[resp.eta_rows]
     return PointForceCheck(t=t, w_closed_form=w_cf, w_full_order=w_full, node=node,
                            node_xy=tuple(float(v) for v in model.nodes[node]), n_modes=model.n_modes,

@@ -114,18 +114,6 @@ def test_initial_state_reproduced_exactly_at_tau0():
 
 
 # -- degenerate and nearly degenerate parameters ------------------------------------------------------
-def test_undamped_mode_at_resonance_point_force_exact():
-    """η'' + ω²η = φF0 sin ωτ from rest: η = φF0/(2ω²)(sin ωτ − ωτ cos ωτ), η̇ = φF0 τ sin(ωτ)/2."""
-    w, phi, F0 = 2 * math.pi * 2.56, 0.7, 0.1
-    cmd = FlapCommand.sine(F0, 2.56)
-    tau = np.linspace(0, 5.0, 2001)
-    y = SegmentResponse(None, cmd, omega=[w], zeta=0.0, generalised_force_coeff=[phi]).evaluate(tau)
-    eta = phi * F0 / (2 * w * w) * (np.sin(w * tau) - w * tau * np.cos(w * tau))
-    eta_dot = phi * F0 * tau * np.sin(w * tau) / 2
-    check(y[3:], np.vstack([eta, eta_dot]), 1e-12)
-    assert np.all(y[:3] == 0)
-
-
 @pytest.mark.parametrize("rel", [0.0, 1e-12, 1e-9, 1e-7, 1e-5, 1e-3, 2.9e-2, 3.1e-2, 1e-1])
 def test_undamped_mode_near_resonance_servo_driven(rel):
     """ζ_r = 0 and 2πf = ω_r(1 + rel): secular growth at rel = 0; clusters near the threshold."""
@@ -134,19 +122,8 @@ def test_undamped_mode_near_resonance_servo_driven(rel):
     cmd = FlapCommand.sine(0.5, f)
     tau = np.linspace(0, 4.0, 2001)
     r = SegmentResponse(SERVO, cmd, 0.0, 0.0, [w], 0.0, [0.18])
-    assert bool(r._clusters) == (rel < 3e-2)   # both sides of the cluster threshold are exercised
+    assert r.resonant == (rel < 3e-2)   # both sides of the cluster (near-resonance) threshold are exercised
     check(r.evaluate(tau), reference(SERVO, cmd, [w], 0.0, [0.18], tau))
-
-
-def test_point_force_resonance_near_exact_limit():
-    """2πf = ω(1 + 1e-8): within 1e-7 of the exact resonance form (difference is O(rel·ωτ))."""
-    w, phi, F0 = 2 * math.pi * 2.56, 0.7, 0.1
-    cmd = FlapCommand.sine(F0, 2.56 * (1 + 1e-8))
-    tau = np.linspace(0, 5.0, 2001)
-    y = SegmentResponse(None, cmd, omega=[w], zeta=0.0, generalised_force_coeff=[phi]).evaluate(tau)
-    eta = phi * F0 / (2 * w * w) * (np.sin(w * tau) - w * tau * np.cos(w * tau))
-    assert rel_err(y[3:4], eta[None])[0] < 1e-6
-    check(y, reference(None, cmd, [w], 0.0, None, tau, force_coeff=[phi]))
 
 
 @pytest.mark.parametrize("dz", [0.0, 1e-9, -1e-9, 1e-6, -1e-4])
@@ -233,18 +210,6 @@ def test_free_critically_damped_mode_exact():
     y = SegmentResponse(SERVO, FlapCommand.sine(0.5, 1.0), 0.0, 0.0, [w], 1.0, [0.0], [2e-3], [0.1]).evaluate(tau)
     eta = (2e-3 + (0.1 + w * 2e-3) * tau) * np.exp(-w * tau)
     check(y[3:4], eta[None], 1e-12)
-
-
-def test_constant_point_force_static_deflection():
-    """F = F0 held: η → φF0/ω², oscillating about it from the initial state."""
-    om, phi = np.array([16.0, 90.0]), np.array([0.7, -0.2])
-    cmd = FlapCommand.hold(0.3)
-    tau = np.linspace(0, 4.0, 2001)
-    r = SegmentResponse(None, cmd, omega=om, zeta=[0.05, 0.0], generalised_force_coeff=phi,
-                        eta0=[1e-4, 0.0], eta_dot0=[0.0, 1e-3])
-    y = r.evaluate(tau)
-    check(y, reference(None, cmd, om, [0.05, 0.0], None, tau, eta0=[1e-4, 0.0], eta_dot0=[0.0, 1e-3], force_coeff=phi))
-    assert r.evaluate([200.0])[3, 0] == pytest.approx(0.7 * 0.3 / 16.0 ** 2, rel=1e-12)
 
 
 def test_random_parameters_vs_integrator():

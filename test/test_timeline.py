@@ -315,28 +315,11 @@ def test_streaming_commands_at_1khz_vs_chained_integration():
     assert np.all(mine[~ok] == 0)                                    # mode 6 (Γ = 0) exactly at rest
 
 
-def test_from_model_and_point_force_timeline():
+def test_from_model():
     model = ModalModel(omega=OMEGA[:3], gim=GIM[:3], zeta=0.07)
     tl = Timeline.from_model(model, SERVO, initial_command=SINE)
     ref = Timeline(SERVO, OMEGA[:3], 0.07, GIM[:3], initial_command=SINE)
     assert np.array_equal(tl.state(np.array([123_456_789])).eta, ref.state(np.array([123_456_789])).eta)
-    # point force 0.1 sin(2πt) for 0 < t < 1 s, then off (the paper's Fig. 8 load) vs integration
-    phi = np.array([0.8, -0.3])
-    om = OMEGA[:2]
-    ft = Timeline(None, om, 0.07, None, initial_command=FlapCommand.sine(0.1, 1.0), generalised_force_coeff=phi)
-    ft.command(1_000_000_000, FlapCommand.hold(0.0))
-
-    def rhs(t, x):
-        F = 0.1 * math.sin(2 * math.pi * t) if t < 1.0 else 0.0
-        return np.concatenate([x[2:], -om ** 2 * x[:2] - 2 * 0.07 * om * x[2:] + phi * F])
-    tt = np.linspace(0, 2.0, 401)
-    sc = np.array([1e-3, 1e-3, 1e-2, 1e-2])
-    sol = solve_ivp(lambda t, z: rhs(t, z * sc) / sc, (0, 2.0), np.zeros(4), method="DOP853", rtol=1e-12,
-                    atol=1e-14, t_eval=tt, max_step=1e-3)
-    s = ft.state(np.round(tt * 1e9).astype(np.int64))
-    ref_eta = sol.y[:2] * sc[:2, None]
-    assert np.abs(s.eta - ref_eta).max() / np.abs(ref_eta).max() < 1e-9
-    assert np.all(s.gamma == 0)
 
 
 @pytest.mark.parametrize("kwargs, field", [

@@ -69,6 +69,8 @@ def segment_values(segment) -> list:
     if t0 < 0:
         raise InputError("t0_ns", f"must be >= 0, got {t0}")
     c, s = segment.command, segment.servo
+    if c.coefficients:
+        raise InputError("command", "a polynomial command has no encoding in this segment layout (sine/hold only)")
     return [float(t0 // NS_PER_S), float(t0 % NS_PER_S), float(c.offset), float(c.amplitude),
             float(c.frequency_hz), float(c.phase), float(s.zeta_c), float(s.omega_c),
             float(segment.gamma0), float(segment.gamma_dot0)]

@@ -288,29 +288,30 @@ def phi_dd_table(x, y, K: int) -> np.ndarray:
     """Divided differences φ_k[x, y] = (φ_k(x) − φ_k(y))/(x − y) (φ_k'(x) at x = y), k = 0..K,
     for x ≈ y (a cluster block's diagonal times τ), without dividing by x − y.
 
-    - |x − y|/2 = |h| ≤ 1e-4 (coincident poles: ζ_c = 1, ω_c = ω_r with ζ_c = ζ_r): the odd
-      Taylor series about m = (x + y)/2, φ_k′(m) + φ_k‴(m)h²/6 (next term ~h⁴ ≤ 1e-16), the
-      derivatives from φ_k′ = φ_k − kφ_{k+1};
-    - else, both |x|, |y| ≤ 3: the double series Σ_{l,m} x^l y^m/(l + m + 1 + k)!;
+    - |x|, |y| ≤ 3 and |x − y|/2 = |h| ≤ 1e-4 (coincident poles: ζ_c = 1, ω_c = ω_r with
+      ζ_c = ζ_r): the odd Taylor series about m = (x + y)/2, φ_k′(m) + φ_k‴(m)h²/6 (next term
+      ~h⁴ ≤ 1e-16), the derivatives from φ_k′ = φ_k − kφ_{k+1} (series values: no cancellation);
+    - else |x|, |y| ≤ 3: the double series Σ_{l,m} x^l y^m/(l + m + 1 + k)!;
     - else from the exact exp[x, y] (``exp_dd``) upwards, φ_k[x, y] = (φ_{k−1}[x, y] − φ_k(y))/x
       (Leibniz rule for φ_k = (φ_{k−1} − 1/(k−1)!)/z), dividing by the larger of x, y."""
     x = np.asarray(x, complex)
     y = np.asarray(y, complex)
     h = (x - y) / 2.0
     mid = (x + y) / 2.0
-    tiny = np.abs(h) <= _DD_TINY
-    if tiny.all():
-        return _dd_taylor(mid, h, K)
     swap = np.abs(y) > np.abs(x)
     x, y = np.where(swap, y, x), np.where(swap, x, y)              # |x| >= |y|
     small = np.abs(x) <= PHI_SERIES_RADIUS
-    X = _powers(np.where(small, x, 0.0), N_SERIES)
-    Y = _powers(np.where(small, y, 0.0), N_SERIES)
-    ser = np.einsum("...l,klm,...m->...k", X, _SER_DD[:K + 1], Y)
+    tiny = small & (np.abs(h) <= _DD_TINY)
+    if tiny.all():
+        return _dd_taylor(mid, h, K)
+    out = np.empty(x.shape + (K + 1,), complex)
+    if small.any():
+        X = _powers(np.where(small, x, 0.0), N_SERIES)
+        Y = _powers(np.where(small, y, 0.0), N_SERIES)
+        ser = np.einsum("...l,klm,...m->...k", X, _SER_DD[:K + 1], Y)
     near = np.abs(h) <= 0.5
     e0 = np.where(near, np.exp(mid) * _sinhc(np.where(near, h, 0.0)),
                   (np.exp(x) - np.exp(y)) / np.where(near, 1.0, x - y))
-    out = np.empty(x.shape + (K + 1,), complex)
     out[..., 0] = e0
     if K:
         py = phi_table(y, K)
@@ -318,9 +319,9 @@ def phi_dd_table(x, y, K: int) -> np.ndarray:
         prev = e0
         for k in range(1, K + 1):
             prev = (prev - py[..., k]) / xb
-            out[..., k] = np.where(small, ser[..., k], prev)
+            out[..., k] = np.where(small, ser[..., k], prev) if small.any() else prev
     if tiny.any():
-        out = np.where(tiny[..., None], _dd_taylor(mid, h, K), out)
+        out = np.where(tiny[..., None], _dd_taylor(np.where(tiny, mid, 0.0), h, K), out)
     return out
 
 

@@ -1,0 +1,121 @@
+"""Joint trajectories (the points of a ``trajectory_msgs/JointTrajectory`` for one joint) as
+polynomial command pieces for the servo, with the interpolation of ros2_control's
+joint_trajectory_controller (JTC, ``spline`` method):
+
+- between two points γ_in is **linear** when the points carry positions only, **cubic**
+  (Hermite: position and velocity at both ends) with velocities, **quintic** (position,
+  velocity, acceleration at both ends) with velocities and accelerations;
+- before the first point (if its time_from_start is > 0) a piece runs from the input's current
+  state at the trajectory's start to the first point, of the degree both ends support (JTC
+  interpolates from its current state the same way): linear from the current value (the rate is
+  not used, as in JTC), cubic from the current value and rate, quintic when the current
+  acceleration is also given; a first point at time_from_start 0 takes effect at once (a step if
+  the value differs);
+- after the last point the input holds its position.
+
+Every piece is a ``FlapCommand.polynomial`` in its own τ (seconds from the piece's start), starting
+at an integer-nanosecond offset from the trajectory's start; the servo and the modes follow each
+piece exactly (``response``), chained from the exact state. Times are rounded to integer ns
+first and every piece's duration is taken from those, so a piece ends exactly at the next point.
+"""
+from __future__ import annotations
+
+from typing import List, Optional, Sequence, Tuple
+
+from .errors import InputError, require_finite
+from .scenario import seconds_to_ns
+from .servo import FlapCommand
+
+#: the default bound on the number of points of one trajectory
+MAX_POINTS = 1000
+
+
+def _values(field: str, values, n: Optional[int]) -> List[float]:
+    try:
+        v = list(values)
+    except TypeError:
+        raise InputError(field, f"expected a sequence of numbers, got {values!r}") from None
+    if n is not None and len(v) != n:
+        raise InputError(field, f"expected {n} values (one per point), got {len(v)}")
+    return [require_finite(f"{field}[{i}]", x) for i, x in enumerate(v)]
+
+
+def linear_piece(p0: float, p1: float, T: float) -> List[float]:
+    """Coefficients (in τ ∈ [0, T]) of the line from p0 to p1."""
+    return [p0, (p1 - p0) / T]
+
+
+def cubic_piece(p0: float, v0: float, p1: float, v1: float, T: float) -> List[float]:
+    """The cubic Hermite piece with value and rate (p0, v0) at τ = 0 and (p1, v1) at τ = T."""
+    d = p1 - p0
+    return [p0, v0, (3.0 * d - (2.0 * v0 + v1) * T) / T ** 2, (-2.0 * d + (v0 + v1) * T) / T ** 3]
+
+
+def quintic_piece(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, T: float) -> List[float]:
+    """The quintic with value, rate and acceleration (p0, v0, a0) at τ = 0 and (p1, v1, a1) at τ = T."""
+    d = p1 - p0
+    return [p0, v0, 0.5 * a0,
+            (20.0 * d - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * T ** 2) / (2.0 * T ** 3),
+            (-30.0 * d + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) * T ** 2) / (2.0 * T ** 4),
+            (12.0 * d - 6.0 * (v1 + v0) * T + (a1 - a0) * T ** 2) / (2.0 * T ** 5)]
+
+
+def trajectory_pieces(time_from_start: Sequence[float], positions: Sequence[float],
+                      velocities: Optional[Sequence[float]] = None, accelerations: Optional[Sequence[float]] = None,
+                      *, current_angle: float, current_rate: float, current_acceleration: Optional[float] = None,
+                      max_angle: Optional[float] = None, max_points: int = MAX_POINTS) -> List[Tuple[int, FlapCommand]]:
+    """The pieces [(offset_ns, FlapCommand), ...] of a trajectory (module docstring): offsets from
+    the trajectory's start, strictly increasing, the last piece a hold at the last position.
+
+    ``time_from_start`` [s] strictly increasing, ≥ 0; ``positions`` [rad] (|·| ≤ ``max_angle`` if
+    given); ``velocities`` [rad/s] and ``accelerations`` [rad/s²] for every point or None
+    (accelerations only with velocities); at most ``max_points`` points. The current state
+    (angle, rate, optionally acceleration of the input) is the input's at the trajectory's start.
+    Bad input raises InputError naming the field."""
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
+        raise InputError("max_points", f"must be an integer >= 1, got {max_points!r}")
+    times = _values("time_from_start", time_from_start, None)
+    n = len(times)
+    if n == 0:
+        raise InputError("positions", "a trajectory needs at least one point")
+    if n > max_points:
+        raise InputError("positions", f"{n} points, more than the limit of {max_points}")
+    pos = _values("positions", positions, n)
+    vel = None if velocities is None else _values("velocities", velocities, n)
+    acc = None if accelerations is None else _values("accelerations", accelerations, n)
+    if acc is not None and vel is None:
+        raise InputError("accelerations", "need velocities too (quintic pieces take both)")
+    g0 = require_finite("current_angle", current_angle)
+    gd0 = require_finite("current_rate", current_rate)
+    gdd0 = None if current_acceleration is None else require_finite("current_acceleration", current_acceleration)
+    if max_angle is not None:
+        lim = require_finite("max_angle", max_angle, positive=True)
+        for i, p in enumerate(pos):
+            if abs(p) > lim:
+                raise InputError(f"positions[{i}]", f"|{p}| rad is beyond max_angle {lim} rad")
+    t_ns = []
+    for i, t in enumerate(times):
+        if t < 0:
+            raise InputError(f"time_from_start[{i}]", f"must be >= 0, got {t}")
+        t_ns.append(seconds_to_ns(f"time_from_start[{i}]", t))
+        if i and not t_ns[i] > t_ns[i - 1]:
+            raise InputError(f"time_from_start[{i}]", f"times must increase strictly ({t} s after {times[i - 1]} s)")
+
+    def piece(a_state, b_index, T):
+        p1 = pos[b_index]
+        if vel is None:
+            return linear_piece(a_state[0], p1, T)
+        v1 = vel[b_index]
+        if acc is None or a_state[2] is None:
+            return cubic_piece(a_state[0], a_state[1], p1, v1, T)
+        return quintic_piece(a_state[0], a_state[1], a_state[2], p1, v1, acc[b_index], T)
+
+    out: List[Tuple[int, FlapCommand]] = []
+    if t_ns[0] > 0:
+        out.append((0, FlapCommand.polynomial(piece((g0, gd0, gdd0), 0, t_ns[0] * 1e-9))))
+    for i in range(n - 1):
+        state = (pos[i], None if vel is None else vel[i], None if acc is None else acc[i])
+        out.append((t_ns[i], FlapCommand.polynomial(piece(state, i + 1, (t_ns[i + 1] - t_ns[i]) * 1e-9))))
+    out.append((t_ns[-1], FlapCommand.hold(pos[-1])))
+    return out
+

@@ -15,13 +15,7 @@ import numpy as np
 
 from .errors import require_array
 from .servo import FlapCommand, require_command
-from .spectral import ClosedForm, Plan, cached_plan, model_key, near_poles
-
-
-def _free_modes_plan(omega: np.ndarray, zeta: np.ndarray) -> Plan:
-    """The free, uncoupled modes (no driver): rows γ, γ̇, γ̈ stay zero."""
-    return cached_plan(("modes",) + model_key(omega, zeta, None)[:2],
-                       lambda: Plan(np.zeros((0, 0)), np.zeros(0), np.zeros((3, 0)), omega, zeta, np.zeros_like(omega)))
+from .spectral import ClosedForm, Plan, cached_plan, free_modes_plan, model_key, near_poles
 
 
 class PointForceResponse(ClosedForm):
@@ -45,7 +39,7 @@ class PointForceResponse(ClosedForm):
         sine = a != 0.0 and cmd.frequency_hz != 0.0
         c = cmd.offset if (sine or a == 0.0) else cmd.offset + a * math.sin(cmd.phase)
         W = cmd.omega if sine else 0.0
-        free = _free_modes_plan(om, z)
+        free = free_modes_plan(om, z)
         loaded = phi != 0.0
         self.resonant = sine and bool(np.any(near_poles(np.concatenate([free.mu_p[loaded], free.mu_m[loaded]]), 1j * W)))
         const = np.zeros(rows)

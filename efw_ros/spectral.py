@@ -795,6 +795,13 @@ def clear_plan_cache() -> None:
     _PLANS.clear()
 
 
+def free_modes_plan(omega: np.ndarray, zeta: np.ndarray) -> Plan:
+    """The cached plan of the free, uncoupled modes (no driver; rows γ, γ̇, γ̈ stay zero): input
+    vector x = [η, η̇]; forcing enters through ``input_response`` (a point force, a measured γ̈)."""
+    return cached_plan(("modes",) + model_key(omega, zeta, None)[:2],
+                       lambda: Plan(np.zeros((0, 0)), np.zeros(0), np.zeros((3, 0)), omega, zeta, np.zeros_like(omega)))
+
+
 def model_key(omega: np.ndarray, zeta: np.ndarray, coupling: Optional[np.ndarray]) -> tuple:
     """The modes' part of a plan's cache key (exact bytes of ω_r, ζ_r and κ_r)."""
     return (omega.tobytes(), zeta.tobytes(), None if coupling is None else coupling.tobytes())

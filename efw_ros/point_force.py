@@ -60,10 +60,10 @@ class PointForceResponse(ClosedForm):
                 x[:n] -= eta_hat.real
                 x[n:] -= (1j * W * eta_hat).real
                 RR = plan.residues(x)
-                M = plan.M
-                RR[3:3 + n, 2 * M], RR[3:3 + n, 2 * M + 1] = eta_hat.real, -eta_hat.imag
+                M, nc = plan.M, plan.n_cols
+                RR[3:3 + n, M], RR[3:3 + n, nc + M] = eta_hat.real, -eta_hat.imag
                 v = 1j * W * eta_hat
-                RR[3 + n:, 2 * M], RR[3 + n:, 2 * M + 1] = v.real, -v.imag
+                RR[3 + n:, M], RR[3 + n:, nc + M] = v.real, -v.imag
                 lam = plan.lam.copy()
                 lam[M] = 1j * W
             else:

@@ -188,8 +188,8 @@ class SegmentResponse(ClosedForm):
                 x[2:] -= P[3:].real
                 RR = plan.residues(x)
                 M = plan.M
-                RR[:, 2 * M] = P.real
-                RR[:, 2 * M + 1] = -P.imag
+                RR[:, M] = P.real
+                RR[:, plan.n_cols + M] = -P.imag
                 lam = plan.lam.copy()
                 lam[M] = 1j * W
             else:

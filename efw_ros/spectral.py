@@ -342,8 +342,8 @@ class Plan:
     Input vector x = [x_G, η_1..η_n, η̇_1..η̇_n]; output rows γ, γ̇, γ̈, η, η̇ (3 + 2n). Columns:
     the M distinct poles (conjugate pairs folded), one spare pole slot (index M, pole 0: a
     segment may put its forcing frequency there), then one column per 2×2 cluster pair (a, d)
-    with basis τ·exp[aτ, dτ]. ``residues(x)`` maps x to the columns' residues in interleaved real
-    form [Re R_0, −Im R_0, Re R_1, ...] (a sparse product), so that y = residues @ basis.view(float).
+    with basis τ·exp[aτ, dτ]. ``residues(x)`` maps x to the columns' residues in real form
+    [Re R | −Im R] (rows, 2C) (a sparse product), so that y = residues @ [Re b; Im b] (``basis``).
 
     Per mode: well-separated poles give factored residues (vectorised over modes); a mode whose
     poles are within CLUSTER_TOL of the driver's (or of each other), or any forced mode when the
@@ -462,7 +462,7 @@ class Plan:
 
     def _finish(self, rows, n_in, parts, dd_parts, big) -> None:
         """Columns (distinct poles folded, the spare slot, the 2×2 pairs) and the sparse map
-        x -> interleaved residues [Re R_c, −Im R_c]."""
+        x -> residues in real form [Re R_0..Re R_{C−1}, −Im R_0..−Im R_{C−1}]."""
         col = {}
         lam: List[complex] = []
         for _, pl, _, _ in parts:
@@ -481,16 +481,16 @@ class Plan:
                 continue
             cols = np.array([col[v] for v in pl.ravel().tolist()], dtype=int).reshape(pl.shape)
             fc, sign = fcol[cols], np.where(fconj[cols], 1.0, -1.0)
-            base = np.broadcast_to(idx[:, :, None, None] * (2 * nc) + 2 * fc[:, None, :, None], C.shape)
+            base = np.broadcast_to(idx[:, :, None, None] * (2 * nc) + fc[:, None, :, None], C.shape)
             s = np.broadcast_to(inp[:, None, None, :], C.shape)
-            tgt += [base.ravel(), (base + 1).ravel()]
+            tgt += [base.ravel(), (base + nc).ravel()]
             srcs += [s.ravel(), s.ravel()]
             coef += [C.real.ravel(), (C.imag * sign[:, None, :, None]).ravel()]
         pair_col = {key: M + 1 + i for i, key in enumerate(pairs)}
         for idx, key, C, inp in dd_parts:       # idx (R,), C (R, I), inp (I,)
-            base = np.broadcast_to(idx[:, None] * (2 * nc) + 2 * pair_col[key], C.shape)
+            base = np.broadcast_to(idx[:, None] * (2 * nc) + pair_col[key], C.shape)
             s = np.broadcast_to(inp[None, :], C.shape)
-            tgt += [base.ravel(), (base + 1).ravel()]
+            tgt += [base.ravel(), (base + nc).ravel()]
             srcs += [s.ravel(), s.ravel()]
             coef += [C.real.ravel(), (-C.imag).ravel()]
         if tgt:
@@ -515,17 +515,43 @@ class Plan:
 
     # -- per segment -------------------------------------------------------------------------
     def residues(self, x: np.ndarray) -> np.ndarray:
-        """Interleaved residues (rows, 2·n_cols) for input vector ``x``."""
+        """Residues [Re R | −Im R] (rows, 2·n_cols) for input vector ``x``."""
         return np.bincount(self.tgt, weights=self.coef * x[self.src], minlength=self._size).reshape(self.rows, -1)
 
     def basis(self, lam: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Basis values (len(t), n_cols) complex: e^{λτ} for the pole columns ``lam`` (the plan's
-        ``lam``, or a copy with the slot set), τ·exp[aτ, dτ] for the pairs."""
-        B = np.empty((t.shape[0], self.n_cols), dtype=complex)
-        np.exp(np.multiply.outer(t, lam), out=B[:, :self.M + 1])
-        if self.pair_a.size:
-            B[:, self.M + 1:] = exp_dd(self.pair_a, self.pair_d, t)
-        return B
+        """Basis values in real form [Re b; Im b] (2·n_cols, len(t)): e^{λτ} = e^{aτ}(cos bτ +
+        i sin bτ) for the pole columns ``lam`` (the plan's ``lam``, or a copy with the slot set;
+        the plan's own ``lam`` leaves the unused slot at 0), τ·exp[aτ, dτ] for the pairs."""
+        nc, m = self.n_cols, self.M + 1
+        E = np.empty((2 * nc, t.shape[0]))
+        if lam is self.lam:                              # the slot is unused: skip its column
+            m -= 1
+            E[m] = E[nc + m] = 0.0
+            lam = self.poles
+        ea = np.exp(np.multiply.outer(np.ascontiguousarray(lam.real), t))
+        ph = np.multiply.outer(np.ascontiguousarray(lam.imag), t)
+        np.cos(ph, out=E[:m])
+        np.sin(ph, out=E[nc:nc + m])
+        E[:m] *= ea
+        E[nc:nc + m] *= ea
+        if self.pairs:
+            D = exp_dd(self.pair_a, self.pair_d, t).T
+            m0 = self.M + 1
+            E[m0:nc], E[nc + m0:] = D.real, D.imag
+        return E
+
+    def basis_one(self, lam: np.ndarray, tau: float) -> np.ndarray:
+        """``basis`` at one instant: shape (2·n_cols,)."""
+        b = np.exp(lam * tau)
+        if not self.pairs:
+            return np.concatenate((b.real, b.imag))
+        nc, m = self.n_cols, self.M + 1
+        out = np.empty(2 * nc)
+        out[:m], out[nc:nc + m] = b.real, b.imag
+        d = exp_dd_one(self.pairs, tau)
+        out[m:nc] = [v.real for v in d]
+        out[nc + m:] = [v.imag for v in d]
+        return out
 
     def markov(self, b_in: np.ndarray, count: int) -> np.ndarray:
         """C A^i B, i = 0..count−1 (rows, count): the real system's Markov parameters for input
@@ -617,7 +643,8 @@ class InputResponse:
 
     def __init__(self, plan: Plan, b_in: np.ndarray):
         RR = plan.residues(b_in)
-        R = RR[:, 0::2] - 1j * RR[:, 1::2]
+        nc = plan.n_cols
+        R = RR[:, :nc] - 1j * RR[:, nc:]
         M = plan.M
         self.plan = plan
         self.Gp = np.ascontiguousarray(R[:, :M])
@@ -677,8 +704,8 @@ class ClosedForm:
 
         y(τ) = const + Re(R·b(τ)) + big blocks + F_u(τ) + P(τ),
 
-    R = ``residues`` (interleaved, from ``Plan.residues``, possibly with the spare pole slot set to
-    a forcing frequency: ``lam``), F_u the response from rest to the polynomial input u
+    R = ``residues`` ([Re R | −Im R] from ``Plan.residues``, possibly with the spare pole slot set
+    to a forcing frequency: ``lam``), F_u the response from rest to the polynomial input u
     (``InputResponse``), P(τ) polynomials added to a few rows directly (``direct``: the servo's
     ω_c²γ_in in γ̈, a measured γ). At τ = 0 the initial state ``y0`` is returned exactly.
     Subclasses set the fields with ``_set``."""
@@ -701,8 +728,8 @@ class ClosedForm:
     @property
     def residues(self) -> np.ndarray:
         """Complex residues (rows, M) of the plan's single-pole terms Re(R_k e^{λ_k τ}) (``poles``)."""
-        M = self._plan.M
-        return self._RR[:, 0:2 * M:2] - 1j * self._RR[:, 1:2 * M:2]
+        M, nc = self._plan.M, self._plan.n_cols
+        return self._RR[:, :M] - 1j * self._RR[:, nc:nc + M]
 
     @property
     def clustered(self) -> bool:
@@ -735,7 +762,7 @@ class ClosedForm:
         for i0 in range(0, t.shape[0], chunk):
             tc = t[i0:i0 + chunk]
             yc = y[:, i0:i0 + chunk]
-            np.matmul(self._RR, plan.basis(self._lam, tc).view(float).T, out=yc)
+            np.matmul(self._RR, plan.basis(self._lam, tc), out=yc)
             if extras:
                 self._extras(yc, tc)
         y += self._const[:, None]
@@ -750,13 +777,7 @@ class ClosedForm:
         if tau == 0.0 and self._y0 is not None:
             return self._y0.copy()
         plan = self._plan
-        if plan.pairs:
-            b = np.empty(plan.n_cols, dtype=complex)
-            np.exp(self._lam * tau, out=b[:plan.M + 1])
-            b[plan.M + 1:] = exp_dd_one(plan.pairs, tau)
-        else:
-            b = np.exp(self._lam * tau)
-        y = self._RR @ b.view(float)
+        y = self._RR @ plan.basis_one(self._lam, tau)
         y += self._const
         if self._bigw is not None:
             plan.big.add(y[:, None], np.array([float(tau)]), self._bigw)

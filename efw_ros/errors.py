@@ -24,6 +24,15 @@ def require_finite(field: str, value, *, positive: bool = False, nonnegative: bo
     return v
 
 
+def require_ns(field: str, value) -> int:
+    """``value`` as an integer time in nanoseconds (a Python or numpy integer, not a bool), or
+    raise InputError naming ``field``."""
+    import numpy as np
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(field, f"expected an integer time in nanoseconds, got {value!r}")
+    return int(value)
+
+
 def require_array(field: str, value, n=None, *, vector: bool = True, broadcast: bool = False,
                   positive: bool = False, nonnegative: bool = False):
     """``value`` as a float ndarray, or raise InputError naming ``field``.

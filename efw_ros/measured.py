@@ -33,10 +33,10 @@ from typing import List, Optional
 
 import numpy as np
 
-from .errors import InputError, require_finite
+from .errors import InputError, require_finite, require_ns
 from .response import WingModes
 from .spectral import ClosedForm, free_modes_plan
-from .timeline import NS, RESTARTED, STARTED, State, _int_ns
+from .timeline import NS, RESTARTED, STARTED, State
 
 GAP_RESTARTED = "gap_restarted"      # a sample after a gap: new run, modes at rest
 #: default longest interval between samples [ns] that is interpolated
@@ -93,7 +93,7 @@ class JointStateFollower:
                  max_intervals: int = MAX_INTERVALS):
         self.modes = WingModes(omega, zeta, gim)
         n = self.n_modes = self.modes.n_modes
-        self.max_sample_gap_ns = _int_ns("max_sample_gap_ns", max_sample_gap_ns)
+        self.max_sample_gap_ns = require_ns("max_sample_gap_ns", max_sample_gap_ns)
         if self.max_sample_gap_ns <= 0:
             raise InputError("max_sample_gap_ns", f"must be > 0, got {max_sample_gap_ns}")
         if isinstance(max_intervals, bool) or not isinstance(max_intervals, (int, np.integer)) or max_intervals < 1:
@@ -133,7 +133,7 @@ class JointStateFollower:
     def add(self, t_ns: int, gamma: float, gamma_dot: Optional[float] = None) -> tuple:
         """Take one sample; returns the events (see the module docstring). Bad samples raise
         InputError and leave the follower unchanged."""
-        t = _int_ns("t_ns", t_ns)
+        t = require_ns("t_ns", t_ns)
         g = require_finite("gamma", gamma)
         gd = None if gamma_dot is None else require_finite("gamma_dot", gamma_dot)
         last = self.latest_sample_ns
@@ -211,7 +211,7 @@ class JointStateFollower:
 
     def covers(self, t_ns: int) -> bool:
         """True if ``t_ns`` lies on a complete interval of the kept history."""
-        return self._index(_int_ns("t_ns", t_ns)) >= 0
+        return self._index(require_ns("t_ns", t_ns)) >= 0
 
     def state(self, t_ns):
         """γ, γ̇, γ̈ (the interpolant), η, η̇ at ``t_ns``: an integer → ``State`` or None if not

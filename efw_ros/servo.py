@@ -16,17 +16,11 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-from .errors import InputError, require_finite
+from .errors import InputError, require_finite, require_ns
 
 TWO_PI = 2.0 * math.pi
 #: highest degree of a polynomial command (quintic spline pieces)
 MAX_DEGREE = 5
-
-
-def _elapsed_s(elapsed_ns) -> int:
-    if isinstance(elapsed_ns, bool) or not isinstance(elapsed_ns, (int, np.integer)):
-        raise InputError("elapsed_ns", f"expected an integer time in nanoseconds, got {elapsed_ns!r}")
-    return int(elapsed_ns)
 
 
 @dataclass(frozen=True)
@@ -104,7 +98,7 @@ class FlapCommand:
         sine's phase advanced by 2πf·elapsed (reduced mod 2π), so a new segment with it does not
         restart the sine; the polynomial shifted exactly, p(τ + Δ) = Σ_j (Σ_{k≥j} C(k, j) p_k Δ^{k−j}) τ^j;
         a constant command is returned unchanged."""
-        elapsed = _elapsed_s(elapsed_ns)
+        elapsed = require_ns("elapsed_ns", elapsed_ns)
         if self.is_constant:
             return self
         offset, coefficients = self.offset, self.coefficients

@@ -12,17 +12,11 @@ from typing import List, Optional
 
 import numpy as np
 
-from .errors import InputError, require_finite
+from .errors import InputError, require_finite, require_ns
 from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, WingModes
 from .servo import FlapCommand, Servo, require_command, require_servo
 
 NS = 1e-9
-
-
-def _int_ns(field: str, value) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise InputError(field, f"expected an integer time in nanoseconds, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -79,7 +73,7 @@ class Timeline:
         self._starts: List[int] = []
         self._dropped = False
         self._n = n
-        self._push(_int_ns("t0_ns", t0_ns), cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
+        self._push(require_ns("t0_ns", t0_ns), cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
 
     @classmethod
     def from_model(cls, model, servo: Optional[Servo], **kwargs) -> "Timeline":
@@ -125,7 +119,7 @@ class Timeline:
         command (from its initial state); an earlier time raises InputError and leaves the
         timeline unchanged (as does any bad argument: ``WingModes.segment`` validates them
         before anything changes)."""
-        t_ns = _int_ns("t_ns", t_ns)
+        t_ns = require_ns("t_ns", t_ns)
         last = self._segments[-1]
         if servo is None:
             servo = last.servo
@@ -149,14 +143,14 @@ class Timeline:
         """γ_in [rad] of the last command at ``t_ns`` (at its start if ``t_ns`` is earlier): the
         angle a servo restarted at rest there holds."""
         last = self._segments[-1]
-        return float(last.command.angle((max(_int_ns("t_ns", t_ns), last.t0_ns) - last.t0_ns) * NS))
+        return float(last.command.angle((max(require_ns("t_ns", t_ns), last.t0_ns) - last.t0_ns) * NS))
 
     def truncate(self, t_ns: int) -> None:
         """Drop the segments that start after ``t_ns`` (e.g. after the clock jumped back); the
         segment in force at ``t_ns`` then lasts until the next command, so ``state(t)`` for
         t ≥ ``t_ns`` is the history's state. Before the kept history (``start_ns``) → InputError
         (start a new Timeline)."""
-        t_ns = _int_ns("t_ns", t_ns)
+        t_ns = require_ns("t_ns", t_ns)
         if t_ns < self._starts[0]:
             raise InputError("t_ns", f"{t_ns} is before the kept history (from {self._starts[0]} ns); start a new Timeline")
         k = bisect.bisect_right(self._starts, t_ns)
@@ -165,7 +159,7 @@ class Timeline:
 
     def segment_at(self, t_ns: int) -> Segment:
         """The segment in force at ``t_ns`` (the one with the latest start ≤ t_ns)."""
-        return self._segments[self._index(_int_ns("t_ns", t_ns))]
+        return self._segments[self._index(require_ns("t_ns", t_ns))]
 
     def _index(self, t_ns: int) -> int:
         k = bisect.bisect_right(self._starts, t_ns) - 1

@@ -28,6 +28,8 @@ from typing import Callable, List, Optional
 import numpy as np
 from scipy.linalg import lapack, matrix_balance, schur
 
+from .errors import InputError
+
 ROW_GAMMA, ROW_GAMMA_DOT, ROW_GAMMA_DDOT = 0, 1, 2
 #: poles closer than CLUSTER_TOL·max(1, |λ_i|, |λ_j|) [rad/s] are treated as one cluster block
 CLUSTER_TOL = 3e-2
@@ -343,7 +345,8 @@ class Plan:
     the M distinct poles (conjugate pairs folded), one spare pole slot (index M, pole 0: a
     segment may put its forcing frequency there), then one column per 2×2 cluster pair (a, d)
     with basis τ·exp[aτ, dτ]. ``residues(x)`` maps x to the columns' residues in real form
-    [Re R | −Im R] (rows, 2C) (a sparse product), so that y = residues @ [Re b; Im b] (``basis``).
+    [Re R | −Im R] (rows, 2C) (a sparse product), so that y = residues @ [Re b; Im b]
+    (``ClosedForm``).
 
     Per mode: well-separated poles give factored residues (vectorised over modes); a mode whose
     poles are within CLUSTER_TOL of the driver's (or of each other), or any forced mode when the
@@ -518,41 +521,6 @@ class Plan:
         """Residues [Re R | −Im R] (rows, 2·n_cols) for input vector ``x``."""
         return np.bincount(self.tgt, weights=self.coef * x[self.src], minlength=self._size).reshape(self.rows, -1)
 
-    def basis(self, lam: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Basis values in real form [Re b; Im b] (2·n_cols, len(t)): e^{λτ} = e^{aτ}(cos bτ +
-        i sin bτ) for the pole columns ``lam`` (the plan's ``lam``, or a copy with the slot set;
-        the plan's own ``lam`` leaves the unused slot at 0), τ·exp[aτ, dτ] for the pairs."""
-        nc, m = self.n_cols, self.M + 1
-        E = np.empty((2 * nc, t.shape[0]))
-        if lam is self.lam:                              # the slot is unused: skip its column
-            m -= 1
-            E[m] = E[nc + m] = 0.0
-            lam = self.poles
-        ea = np.exp(np.multiply.outer(np.ascontiguousarray(lam.real), t))
-        ph = np.multiply.outer(np.ascontiguousarray(lam.imag), t)
-        np.cos(ph, out=E[:m])
-        np.sin(ph, out=E[nc:nc + m])
-        E[:m] *= ea
-        E[nc:nc + m] *= ea
-        if self.pairs:
-            D = exp_dd(self.pair_a, self.pair_d, t).T
-            m0 = self.M + 1
-            E[m0:nc], E[nc + m0:] = D.real, D.imag
-        return E
-
-    def basis_one(self, lam: np.ndarray, tau: float) -> np.ndarray:
-        """``basis`` at one instant: shape (2·n_cols,)."""
-        b = np.exp(lam * tau)
-        if not self.pairs:
-            return np.concatenate((b.real, b.imag))
-        nc, m = self.n_cols, self.M + 1
-        out = np.empty(2 * nc)
-        out[:m], out[nc:nc + m] = b.real, b.imag
-        d = exp_dd_one(self.pairs, tau)
-        out[m:nc] = [v.real for v in d]
-        out[nc + m:] = [v.imag for v in d]
-        return out
-
     def markov(self, b_in: np.ndarray, count: int) -> np.ndarray:
         """C A^i B, i = 0..count−1 (rows, count): the real system's Markov parameters for input
         vector B, by repeated products with the (block-triangular, real) A, so every mode's rows
@@ -708,12 +676,32 @@ class ClosedForm:
     to a forcing frequency: ``lam``), F_u the response from rest to the polynomial input u
     (``InputResponse``), P(τ) polynomials added to a few rows directly (``direct``: the servo's
     ω_c²γ_in in γ̈, a measured γ). At τ = 0 the initial state ``y0`` is returned exactly.
-    Subclasses set the fields with ``_set``."""
+    Columns whose residues are all exactly zero (an unused forcing slot, a mode with Γ_r = 0 at
+    rest) are dropped: they would add exact zeros. Subclasses set the fields with ``_set``."""
 
     def _set(self, plan: Plan, residues: np.ndarray, lam: np.ndarray, x: np.ndarray, const: np.ndarray,
              y0: Optional[np.ndarray], input_response: Optional["InputResponse"] = None,
              u: Optional[np.ndarray] = None, direct_rows=None, direct_coef: Optional[np.ndarray] = None) -> None:
-        self._plan, self._RR, self._lam, self._const, self._y0 = plan, residues, lam, const, y0
+        self._plan, self._const, self._y0 = plan, const, y0
+        self._RR_all = residues
+        nc, m = plan.n_cols, plan.M + 1
+        used = residues.any(axis=0)
+        used = used[:nc] | used[nc:]
+        if used.all():
+            self._RR, self._lam, self._pairs = residues, lam, plan.pairs
+            self._pa, self._pd = plan.pair_a, plan.pair_d
+        else:
+            keep = np.flatnonzero(used)
+            self._RR = residues[:, np.concatenate([keep, nc + keep])]
+            ke, kp = keep[keep < m], keep[keep >= m] - m
+            self._lam = lam[ke]
+            self._pairs = [plan.pairs[i] for i in kp.tolist()]
+            self._pa, self._pd = plan.pair_a[kp], plan.pair_d[kp]
+        self._ne = self._lam.shape[0]
+        self._nc = self._RR.shape[1] // 2
+        self._lre = np.ascontiguousarray(self._lam.real)
+        self._lim = np.ascontiguousarray(self._lam.imag)
+        self._Rc = None                                  # complex residues, built on first evaluate_one
         self._bigw = plan.big.weights(x) if plan.big is not None else None
         self._input, self._u = (input_response, u) if u is not None else (None, None)
         self._drows, self._dcoef = direct_rows, direct_coef
@@ -729,12 +717,28 @@ class ClosedForm:
     def residues(self) -> np.ndarray:
         """Complex residues (rows, M) of the plan's single-pole terms Re(R_k e^{λ_k τ}) (``poles``)."""
         M, nc = self._plan.M, self._plan.n_cols
-        return self._RR[:, :M] - 1j * self._RR[:, nc:nc + M]
+        return self._RR_all[:, :M] - 1j * self._RR_all[:, nc:nc + M]
 
     @property
     def clustered(self) -> bool:
         """True if the plan in use has cluster blocks (repeated or nearly repeated poles)."""
         return self._plan.clustered
+
+    def _basis(self, t: np.ndarray) -> np.ndarray:
+        """[Re b; Im b] (2·columns, len(t)): e^{λτ} = e^{aτ}(cos bτ + i sin bτ) for the exponential
+        columns (real exp/cos/sin, vectorised), τ·exp[aτ, dτ] for the pairs."""
+        nc, m = self._nc, self._ne
+        E = np.empty((2 * nc, t.shape[0]))
+        ea = np.exp(np.multiply.outer(self._lre, t))
+        ph = np.multiply.outer(self._lim, t)
+        np.cos(ph, out=E[:m])
+        np.sin(ph, out=E[nc:nc + m])
+        E[:m] *= ea
+        E[nc:nc + m] *= ea
+        if self._pairs:
+            D = exp_dd(self._pa, self._pd, t).T
+            E[m:nc], E[nc + m:] = D.real, D.imag
+        return E
 
     def _extras(self, y: np.ndarray, t: np.ndarray) -> None:
         plan = self._plan
@@ -747,14 +751,12 @@ class ClosedForm:
 
     def evaluate(self, tau) -> np.ndarray:
         """Rows at ``tau`` [s] (scalar or 1-D): shape (rows, len(tau))."""
-        from .errors import InputError
         t = np.atleast_1d(np.asarray(tau, dtype=float))
         if t.ndim != 1:
             raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
         y = np.empty((self.n_rows, t.shape[0]))
-        plan = self._plan
         extras = self._bigw is not None or self._input is not None or self._drows is not None
         # blocks of instants: bounded temporaries, and products small enough that BLAS stays on
         # one thread (a threaded GEMM is several times slower on a loaded machine)
@@ -762,7 +764,7 @@ class ClosedForm:
         for i0 in range(0, t.shape[0], chunk):
             tc = t[i0:i0 + chunk]
             yc = y[:, i0:i0 + chunk]
-            np.matmul(self._RR, plan.basis(self._lam, tc), out=yc)
+            np.matmul(self._RR, self._basis(tc), out=yc)
             if extras:
                 self._extras(yc, tc)
         y += self._const[:, None]
@@ -777,8 +779,17 @@ class ClosedForm:
         if tau == 0.0 and self._y0 is not None:
             return self._y0.copy()
         plan = self._plan
-        y = self._RR @ plan.basis_one(self._lam, tau)
-        y += self._const
+        Rc = self._Rc
+        if Rc is None:
+            nc = self._nc
+            Rc = self._Rc = self._RR[:, :nc] - 1j * self._RR[:, nc:]
+        if self._pairs:
+            b = np.empty(self._nc, dtype=complex)
+            np.exp(self._lam * tau, out=b[:self._ne])
+            b[self._ne:] = exp_dd_one(self._pairs, tau)
+            y = (Rc @ b).real + self._const
+        else:
+            y = (Rc @ np.exp(self._lam * tau)).real + self._const
         if self._bigw is not None:
             plan.big.add(y[:, None], np.array([float(tau)]), self._bigw)
         if self._input is not None:

@@ -6,12 +6,13 @@
 2. One instant for 10 modes x 416 nodes including the kinematics (Timeline.state, Eq. 61 z_E,
    Eq. 62 positions in the REP 103 frame): the per-message path of wing_node.
 3. Chaining, 10 modes, median and p99 per command (Timeline.command; commands 1 ms apart, like a
-   streaming controller), this code against the code before the engine rewrite (``--old-rev``,
-   default the branch point, extracted with ``git archive`` and run in a separate process, rounds
-   interleaved): holds, same-frequency sines, a new frequency every command, with the paper servo,
-   ζ_c = 1 (repeated servo poles) and ω_c = ω_1, ζ_c = ζ_r (a mode pole on a servo pole); the
-   polynomial pieces (linear/cubic/quintic, 5 ms); the joint-state interval step at 1 kHz
-   samples (JointStateFollower.add); one instant (Timeline.state) for the per-tick cost.
+   streaming controller; the calling thread's CPU time, and the wall-clock median), this code
+   against the code before the engine rewrite (``--old-rev``, default the branch point, extracted
+   with ``git archive`` and run in a separate process, rounds interleaved): holds, same-frequency
+   sines, a new frequency every command, with the paper servo, ζ_c = 1 (repeated servo poles) and
+   ω_c = ω_1, ζ_c = ζ_r (a mode pole on a servo pole); the polynomial pieces (linear/cubic/
+   quintic, 5 ms); the joint-state interval step at 1 kHz samples (JointStateFollower.add); one
+   instant (Timeline.state) for the per-tick cost; 10,000 instants (Timeline.evaluate).
 
 Run: .venv/bin/python bench/bench_response.py [--old-rev REV | --no-old] [--rounds 3]
 """
@@ -94,9 +95,9 @@ def _worker(rounds_out):
             rates = kind.endswith(", rates")
             times = []
             for k in range(ts.size):
-                t0 = time.perf_counter()
+                c0, t0 = time.thread_time(), time.perf_counter()
                 f.add(int(ts[k]), float(g[k]), float(gd[k]) if rates else None)
-                times.append(time.perf_counter() - t0)
+                times.append((time.perf_counter() - t0, time.thread_time() - c0))
             out[key] = times[5:]
             continue
         servo = Servo(zc, wc)
@@ -106,7 +107,12 @@ def _worker(rounds_out):
             tl = Timeline(servo, OMEGA, ZR, GIM, initial_command=FlapCommand.sine(math.radians(30), 1.0))
             tl.command(4_200_000_000, FlapCommand.hold(math.radians(5)))
             t_all = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
-            out[key] = timeit.repeat(lambda: tl.evaluate(t_all), number=1, repeat=9)
+            times = []
+            for _ in range(9):
+                c0, t0 = time.thread_time(), time.perf_counter()
+                tl.evaluate(t_all)
+                times.append((time.perf_counter() - t0, time.thread_time() - c0))
+            out[key] = times
             continue
         if kind.startswith("one instant"):
             tl.command(1_000_000, FlapCommand.hold(0.1))
@@ -114,9 +120,9 @@ def _worker(rounds_out):
             q = [int(x) for x in rng.integers(1_000_001, 900_000_000, n)]
             times = []
             for t in q:
-                t0 = time.perf_counter()
+                c0, t0 = time.thread_time(), time.perf_counter()
                 tl.state(t)
-                times.append(time.perf_counter() - t0)
+                times.append((time.perf_counter() - t0, time.thread_time() - c0))
             out[key] = times
             continue
         n = 400
@@ -127,9 +133,9 @@ def _worker(rounds_out):
         times = []
         step = 5_000_000 if kind.endswith("pieces") else 1_000_000
         for k, c in enumerate(cmds[1:], 1):
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             tl.command(1_000_000 + k * step, c)
-            times.append(time.perf_counter() - t0)
+            times.append((time.perf_counter() - t0, time.thread_time() - c0))
         out[key] = times
     json.dump(out, rounds_out)
 
@@ -166,18 +172,21 @@ def chaining_table(old_rev, rounds: int):
             for key, v in _run_worker(old_tree).items():
                 old.setdefault(key, []).extend(v)
     load1 = os.getloadavg()
-    print(f"3. chaining, 10 modes, per command [µs]: median / p99 over {rounds} interleaved rounds "
-          f"(old: {old_rev or '-'}; load average {load0[0]:.2f} -> {load1[0]:.2f} on {os.cpu_count()} CPUs)")
-    print(f"   {'case':58s} {'new median':>10s} {'new p99':>9s} {'old median':>11s} {'old p99':>9s}")
-    print("   (the last two rows: per call of Timeline.evaluate at 10,000 instants [µs], 9 calls a round)")
+    print(f"3. chaining, 10 modes, per command [µs] over {rounds} interleaved rounds (old: {old_rev or '-'}; "
+          f"load average {load0[0]:.2f} -> {load1[0]:.2f} on {os.cpu_count()} CPUs)")
+    print("   CPU time of the calling thread (median, p99: the work, without the time other processes")
+    print("   held the CPU) and wall-clock median; the last two rows per call of Timeline.evaluate at")
+    print("   10,000 instants, 9 calls a round")
+    print(f"   {'case':58s} {'new CPU median':>14s} {'p99':>7s} {'wall':>7s} "
+          f"{'old CPU median':>15s} {'p99':>8s} {'wall':>8s}")
     for label, kind in CASES:
         key = f"{label} | {kind}"
 
         def fmt(d):
             if key not in d:
-                return f"{'-':>10s} {'-':>9s}"
+                return f"{'-':>14s} {'-':>7s} {'-':>7s}"
             v = np.array(d[key]) * 1e6
-            return f"{np.median(v):10.1f} {np.percentile(v, 99):9.1f}"
+            return f"{np.median(v[:, 1]):14.1f} {np.percentile(v[:, 1], 99):7.1f} {np.median(v[:, 0]):7.1f}"
         print(f"   {key:58s} {fmt(new)}  {fmt(old)}")
 
 

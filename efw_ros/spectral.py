@@ -676,31 +676,16 @@ class ClosedForm:
     to a forcing frequency: ``lam``), F_u the response from rest to the polynomial input u
     (``InputResponse``), P(τ) polynomials added to a few rows directly (``direct``: the servo's
     ω_c²γ_in in γ̈, a measured γ). At τ = 0 the initial state ``y0`` is returned exactly.
-    Columns whose residues are all exactly zero (an unused forcing slot, a mode with Γ_r = 0 at
-    rest) are dropped: they would add exact zeros. Subclasses set the fields with ``_set``."""
+    For many instants, columns whose residues are all exactly zero (an unused forcing slot, a mode
+    with Γ_r = 0 at rest) are dropped: they would add exact zeros. Subclasses set the fields with
+    ``_set``."""
 
     def _set(self, plan: Plan, residues: np.ndarray, lam: np.ndarray, x: np.ndarray, const: np.ndarray,
              y0: Optional[np.ndarray], input_response: Optional["InputResponse"] = None,
              u: Optional[np.ndarray] = None, direct_rows=None, direct_coef: Optional[np.ndarray] = None) -> None:
         self._plan, self._const, self._y0 = plan, const, y0
-        self._RR_all = residues
-        nc, m = plan.n_cols, plan.M + 1
-        used = residues.any(axis=0)
-        used = used[:nc] | used[nc:]
-        if used.all():
-            self._RR, self._lam, self._pairs = residues, lam, plan.pairs
-            self._pa, self._pd = plan.pair_a, plan.pair_d
-        else:
-            keep = np.flatnonzero(used)
-            self._RR = residues[:, np.concatenate([keep, nc + keep])]
-            ke, kp = keep[keep < m], keep[keep >= m] - m
-            self._lam = lam[ke]
-            self._pairs = [plan.pairs[i] for i in kp.tolist()]
-            self._pa, self._pd = plan.pair_a[kp], plan.pair_d[kp]
-        self._ne = self._lam.shape[0]
-        self._nc = self._RR.shape[1] // 2
-        self._lre = np.ascontiguousarray(self._lam.real)
-        self._lim = np.ascontiguousarray(self._lam.imag)
+        self._RR, self._lam = residues, lam
+        self._form = None                                # the many-instant form, built on first evaluate
         self._Rc = None                                  # complex residues, built on first evaluate_one
         self._bigw = plan.big.weights(x) if plan.big is not None else None
         self._input, self._u = (input_response, u) if u is not None else (None, None)
@@ -717,26 +702,46 @@ class ClosedForm:
     def residues(self) -> np.ndarray:
         """Complex residues (rows, M) of the plan's single-pole terms Re(R_k e^{λ_k τ}) (``poles``)."""
         M, nc = self._plan.M, self._plan.n_cols
-        return self._RR_all[:, :M] - 1j * self._RR_all[:, nc:nc + M]
+        return self._RR[:, :M] - 1j * self._RR[:, nc:nc + M]
 
     @property
     def clustered(self) -> bool:
         """True if the plan in use has cluster blocks (repeated or nearly repeated poles)."""
         return self._plan.clustered
 
-    def _basis(self, t: np.ndarray) -> np.ndarray:
+    def _many(self) -> tuple:
+        """The many-instant form: residues and basis data without the columns whose residues are
+        all exactly zero (built once, on the first ``evaluate``)."""
+        if self._form is None:
+            plan, RR, lam = self._plan, self._RR, self._lam
+            nc, m = plan.n_cols, plan.M + 1
+            used = RR.any(axis=0)
+            used = used[:nc] | used[nc:]
+            if used.all():
+                pairs, pa, pd = plan.pairs, plan.pair_a, plan.pair_d
+            else:
+                keep = np.flatnonzero(used)
+                RR = RR[:, np.concatenate([keep, nc + keep])]
+                ke, kp = keep[keep < m], keep[keep >= m] - m
+                lam = lam[ke]
+                pairs, pa, pd = [plan.pairs[i] for i in kp.tolist()], plan.pair_a[kp], plan.pair_d[kp]
+            self._form = (RR, np.ascontiguousarray(lam.real), np.ascontiguousarray(lam.imag), pairs, pa, pd)
+        return self._form
+
+    def _basis(self, form: tuple, t: np.ndarray) -> np.ndarray:
         """[Re b; Im b] (2·columns, len(t)): e^{λτ} = e^{aτ}(cos bτ + i sin bτ) for the exponential
         columns (real exp/cos/sin, vectorised), τ·exp[aτ, dτ] for the pairs."""
-        nc, m = self._nc, self._ne
+        RR, lre, lim, pairs, pa, pd = form
+        nc, m = RR.shape[1] // 2, lre.shape[0]
         E = np.empty((2 * nc, t.shape[0]))
-        ea = np.exp(np.multiply.outer(self._lre, t))
-        ph = np.multiply.outer(self._lim, t)
+        ea = np.exp(np.multiply.outer(lre, t))
+        ph = np.multiply.outer(lim, t)
         np.cos(ph, out=E[:m])
         np.sin(ph, out=E[nc:nc + m])
         E[:m] *= ea
         E[nc:nc + m] *= ea
-        if self._pairs:
-            D = exp_dd(self._pa, self._pd, t).T
+        if pairs:
+            D = exp_dd(pa, pd, t).T
             E[m:nc], E[nc + m:] = D.real, D.imag
         return E
 
@@ -761,10 +766,11 @@ class ClosedForm:
         # blocks of instants: bounded temporaries, and products small enough that BLAS stays on
         # one thread (a threaded GEMM is several times slower on a loaded machine)
         chunk = self._chunk
+        form = self._many()
         for i0 in range(0, t.shape[0], chunk):
             tc = t[i0:i0 + chunk]
             yc = y[:, i0:i0 + chunk]
-            np.matmul(self._RR, self._basis(tc), out=yc)
+            np.matmul(form[0], self._basis(form, tc), out=yc)
             if extras:
                 self._extras(yc, tc)
         y += self._const[:, None]
@@ -781,12 +787,12 @@ class ClosedForm:
         plan = self._plan
         Rc = self._Rc
         if Rc is None:
-            nc = self._nc
+            nc = plan.n_cols
             Rc = self._Rc = self._RR[:, :nc] - 1j * self._RR[:, nc:]
-        if self._pairs:
-            b = np.empty(self._nc, dtype=complex)
-            np.exp(self._lam * tau, out=b[:self._ne])
-            b[self._ne:] = exp_dd_one(self._pairs, tau)
+        if plan.pairs:
+            b = np.empty(plan.n_cols, dtype=complex)
+            np.exp(self._lam * tau, out=b[:plan.M + 1])
+            b[plan.M + 1:] = exp_dd_one(plan.pairs, tau)
             y = (Rc @ b).real + self._const
         else:
             y = (Rc @ np.exp(self._lam * tau)).real + self._const

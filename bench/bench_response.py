@@ -140,9 +140,37 @@ def _worker(rounds_out):
     json.dump(out, rounds_out)
 
 
-def _run_worker(tree: Path) -> dict:
+def _best_worker(out):
+    """Best-case figures (minimum over repeats, timeit style) of the per-instant and chaining paths."""
+    from efw_ros.servo import FlapCommand, Servo
+    from efw_ros.timeline import Timeline
+    res = {}
+    t_all = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
+    for label in ("paper servo", "ζ_c = 1"):
+        zc, wc = SERVOS[label]
+        tl = Timeline(Servo(zc, wc), OMEGA, ZR, GIM, initial_command=FlapCommand.sine(math.radians(30), 1.0))
+        tl.command(4_200_000_000, FlapCommand.hold(math.radians(5)))
+        res[f"{label} | one instant (Timeline.state)"] = min(
+            timeit.repeat(lambda: tl.state(5_123_456_789), number=5000, repeat=5)) / 5000
+        res[f"{label} | 10,000 instants (Timeline.evaluate)"] = min(
+            timeit.repeat(lambda: tl.evaluate(t_all), number=2, repeat=5)) / 2
+        rng = np.random.default_rng(2)
+        for kind in ("hold", "sine", "new frequency"):
+            cmds = _commands(kind, rng, 201)
+            best = math.inf
+            for _ in range(5):
+                tl2 = Timeline(Servo(zc, wc), OMEGA, ZR, GIM, initial_command=cmds[0], max_segments=64)
+                t0 = time.perf_counter()
+                for k, c in enumerate(cmds[1:], 1):
+                    tl2.command(k * 1_000_000, c)
+                best = min(best, (time.perf_counter() - t0) / 200)
+            res[f"{label} | chaining: {kind}"] = best
+    json.dump(res, out)
+
+
+def _run_worker(tree: Path, mode: str = "--worker") -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
-    r = subprocess.run([sys.executable, __file__, "--worker"], env=env, cwd=str(tree), capture_output=True, text=True)
+    r = subprocess.run([sys.executable, __file__, mode], env=env, cwd=str(tree), capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"worker on {tree} failed:\n{r.stderr}")
     return json.loads(r.stdout)
@@ -188,6 +216,18 @@ def chaining_table(old_rev, rounds: int):
             v = np.array(d[key]) * 1e6
             return f"{np.median(v[:, 1]):14.1f} {np.percentile(v[:, 1], 99):7.1f} {np.median(v[:, 0]):7.1f}"
         print(f"   {key:58s} {fmt(new)}  {fmt(old)}")
+    if old_tree is None:
+        return
+    best_new, best_old = {}, {}
+    for _ in range(5):                                       # alternating processes, minimum of each
+        for tree, best in ((ROOT, best_new), (old_tree, best_old)):
+            for key, v in _run_worker(tree, "--best").items():
+                best[key] = min(best.get(key, math.inf), v)
+    print("4. best case (minimum over 5 alternating new/old processes, timeit style), [µs]")
+    print(f"   {'case':58s} {'new':>10s} {'old':>10s} {'new/old':>8s}")
+    for key in best_new:
+        a, b = best_new[key] * 1e6, best_old.get(key, math.nan) * 1e6
+        print(f"   {key:58s} {a:10.1f} {b:10.1f} {a / b:8.2f}")
 
 
 # -- sections 1 and 2 --------------------------------------------------------------------------------
@@ -236,12 +276,16 @@ def rel_diff(y, yi):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--best", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--old-rev", default=OLD_REV, help="git revision for the old column (default %(default)s)")
     ap.add_argument("--no-old", action="store_true", help="skip the old column")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     if args.worker:
         _worker(sys.stdout)
+        return
+    if args.best:
+        _best_worker(sys.stdout)
         return
     sys.path.insert(0, str(ROOT))
     from efw_ros.kinematics import deformed_positions, elastic_displacement

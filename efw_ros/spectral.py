@@ -690,6 +690,8 @@ class ClosedForm:
         self._bigw = plan.big.weights(x) if plan.big is not None else None
         self._input, self._u = (input_response, u) if u is not None else (None, None)
         self._drows, self._dcoef = direct_rows, direct_coef
+        # the plain case (no pair columns, no larger blocks, no polynomial input): one mat-vec
+        self._plain = not plan.pairs and self._bigw is None and self._input is None and direct_rows is None
         self._chunk = plan.chunk if self._input is None else min(plan.chunk, POLY_CHUNK)
         self.n_rows = plan.rows
 
@@ -784,11 +786,20 @@ class ClosedForm:
         """Rows at one instant τ [s] (the fast path): shape (rows,)."""
         if tau == 0.0 and self._y0 is not None:
             return self._y0.copy()
-        plan = self._plan
         Rc = self._Rc
         if Rc is None:
+            plan, RR = self._plan, self._RR
             nc = plan.n_cols
-            Rc = self._Rc = self._RR[:, :nc] - 1j * self._RR[:, nc:]
+            if self._plain and self._lam is plan.lam:        # the forcing slot is unused: leave it out
+                M = plan.M
+                Rc = self._Rc = RR[:, :M] - 1j * RR[:, nc:nc + M]
+                self._lam1 = plan.poles
+            else:
+                Rc = self._Rc = RR[:, :nc] - 1j * RR[:, nc:]
+                self._lam1 = self._lam
+        if self._plain:
+            return (Rc @ np.exp(self._lam1 * tau)).real + self._const
+        plan = self._plan
         if plan.pairs:
             b = np.empty(plan.n_cols, dtype=complex)
             np.exp(self._lam * tau, out=b[:plan.M + 1])

@@ -3,7 +3,7 @@
 Samples (t_k [ns], γ_k [rad], γ̇_k [rad/s] or None) arrive in time order. Between consecutive
 samples γ is the cubic Hermite interpolant of (γ, γ̇) at both ends, so γ̈ = a + bτ is linear on
 each interval and every mode's response to Γ_r γ̈ (Eq. 9/15) is solved exactly in closed form
-(``spectral.InputResponse``: the free oscillator plus the response from rest to the linear
+(``closed_form.InputResponse``: the free oscillator plus the response from rest to the linear
 forcing, ζ_r = 0 and ζ_r = 1 included), chained from interval to interval with the exact state.
 
 Rules (docs/dynamics.md §9):
@@ -35,7 +35,8 @@ import numpy as np
 
 from .errors import InputError, require_finite, require_ns
 from .response import WingModes
-from .spectral import ClosedForm, free_modes_plan
+from .closed_form import ClosedForm, input_response
+from .spectral import free_modes_plan
 from .timeline import NS, RESTARTED, STARTED, State
 
 GAP_RESTARTED = "gap_restarted"      # a sample after a gap: new run, modes at rest
@@ -100,7 +101,7 @@ class JointStateFollower:
             raise InputError("max_intervals", f"must be an integer >= 1, got {max_intervals!r}")
         self.max_intervals = int(max_intervals)
         self._plan = free_modes_plan(self.modes.omega, self.modes.zeta)
-        self._input = self._plan.input_response(np.concatenate([np.zeros(n), self.modes.gim]))
+        self._input = input_response(self._plan, np.concatenate([np.zeros(n), self.modes.gim]))
         self._zeros = np.zeros(n)
         self._intervals: List[_Interval] = []
         self._starts: List[int] = []

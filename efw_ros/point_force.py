@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import require_array
 from .servo import FlapCommand, require_command
-from .spectral import ClosedForm, Plan, cached_plan, free_modes_plan, model_key, near_poles
+from .closed_form import ClosedForm, input_response
+from .spectral import Plan, cached_plan, free_modes_plan, model_key, near_poles
 
 
 class PointForceResponse(ClosedForm):
@@ -74,7 +75,7 @@ class PointForceResponse(ClosedForm):
             u = np.zeros(cmd.degree + 1)
             u[1:] = cmd.coefficients
             b_in = np.concatenate([np.zeros(n), phi])
-            self._set(plan, RR, lam, x, const, y0, free.input_response(b_in), u)
+            self._set(plan, RR, lam, x, const, y0, input_response(free, b_in), u)
         else:
             self._set(plan, RR, lam, x, const, y0)
 

@@ -10,7 +10,7 @@ constant term, a sine), and every mode obeys Eq. 9 with the inertial load of Eq.
 - p_c: the exact equilibrium under c (γ = c, η = 0);
 - p_sine: the sine's steady (particular) solution, complex amplitudes through the servo's
   transfer function G(iΩ) (Eq. 17) and each mode's 1/(ω_r² − Ω² + 2iζ_rω_rΩ) (vectorised);
-- F_q: the exact response from rest to q (``spectral.InputResponse``: φ-functions, no
+- F_q: the exact response from rest to q (``closed_form.InputResponse``: φ-functions, no
   cancellation however short the piece);
 - H(τ): the free response of servo + modes (``spectral.Plan``), which depends only on the servo
   and the modes: built once and cached, so a command at a new frequency costs no new plan.
@@ -30,8 +30,8 @@ import numpy as np
 
 from .errors import InputError, require_array, require_finite
 from .servo import FlapCommand, Servo, require_command, require_servo
-from .spectral import (CLUSTER_TOL, ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, ClosedForm, Plan, cached_plan,
-                       model_key, near_poles)
+from .closed_form import ClosedForm, input_response
+from .spectral import CLUSTER_TOL, ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, Plan, cached_plan, model_key, near_poles
 
 __all__ = ["ROW_GAMMA", "ROW_GAMMA_DOT", "ROW_GAMMA_DDOT", "CLUSTER_TOL", "WingModes", "SegmentResponse"]
 
@@ -53,7 +53,7 @@ class _ServoPlan:
         b_in = np.zeros(2 + 2 * n)
         b_in[1] = wc * wc
         b_in[2 + n:] = modes.gim * (wc * wc)
-        self.input = self.plan.input_response(b_in)
+        self.input = input_response(self.plan, b_in)
         p = self.plan
         lam = np.concatenate([p.driver_poles, p.mu_p[p.forced], p.mu_m[p.forced]])
         # a pole can be near some iΩ (Ω ≥ 0) only if |Re λ| ≤ tol·max(1, |λ|, Ω) with
@@ -134,7 +134,7 @@ class SegmentResponse(ClosedForm):
 
     ``SegmentResponse(servo, command, gamma0, gamma_dot0, omega, zeta, gim, eta0, eta_dot0)`` is
     ``WingModes(omega, zeta, gim).segment(servo, command, gamma0, gamma_dot0, eta0, eta_dot0)``.
-    ``evaluate(tau)``, ``evaluate_one(tau)`` (``spectral.ClosedForm``), ``state_at(tau)``;
+    ``evaluate(tau)``, ``evaluate_one(tau)`` (``closed_form.ClosedForm``), ``state_at(tau)``;
     ``resonant``: the segment uses the near-resonance (generator + servo + modes) plan."""
 
     def __init__(self, servo: Servo, command: FlapCommand, gamma0: float = 0.0, gamma_dot0: float = 0.0,

@@ -9,18 +9,16 @@ response x(τ) = e^{Aτ} x0 as
 
 with basis functions b_c(τ) = e^{λ_c τ} for single poles and τ·exp[aτ, dτ] (the divided
 difference of exp, exact at a = d) for every 2×2 cluster block [[a, b], [0, d]] of (nearly)
-repeated poles; larger cluster blocks keep their triangular exponential. ``InputResponse`` adds
-the exact response from rest to a polynomial input u(τ) = Σ_j u_j τ^j entering through a fixed
-input vector B: per pole Σ_j u_j j! τ^{j+1} φ_{j+1}(λτ), per 2×2 block the divided differences
-φ_{j+1}[aτ, dτ], with the φ-functions φ_k(z) = Σ_i z^i/(i + k)! evaluated without cancellation
-(``phi_table``, ``phi_dd_table``). docs/dynamics.md §2 has the derivations and the accuracy.
+repeated poles; larger cluster blocks keep their triangular exponential. ``closed_form`` evaluates
+segments on a plan and adds the exact response from rest to a polynomial input through a fixed
+input vector B (``closed_form.InputResponse``, with ``Plan.markov`` and the φ-functions of
+``phi_functions``). docs/dynamics.md §2 has the derivations and the accuracy.
 
 Nothing here depends on x0 or on the input's coefficients: a ``Plan`` is cached (``cached_plan``)
 and a segment only projects its initial state (``Plan.residues``, one sparse product).
 """
 from __future__ import annotations
 
-import cmath
 import math
 from collections import OrderedDict
 from typing import Callable, List, Optional
@@ -28,13 +26,10 @@ from typing import Callable, List, Optional
 import numpy as np
 from scipy.linalg import lapack, matrix_balance, schur
 
-from .errors import InputError
 
 ROW_GAMMA, ROW_GAMMA_DOT, ROW_GAMMA_DDOT = 0, 1, 2
 #: poles closer than CLUSTER_TOL·max(1, |λ_i|, |λ_j|) [rad/s] are treated as one cluster block
 CLUSTER_TOL = 3e-2
-#: highest polynomial degree of an input (quintic trajectory pieces)
-MAX_DEGREE = 5
 
 
 # -- Schur forms and clusters -------------------------------------------------------------------
@@ -178,153 +173,6 @@ def _fold_map(lam: np.ndarray, rtol: float = 1e-12):
     new_index = np.full(m, -1)
     new_index[keep] = np.arange(keep.size)
     return lam[keep].copy(), new_index[target], conj
-
-
-# -- basis functions -------------------------------------------------------------------------------
-def _sinhc(z: np.ndarray) -> np.ndarray:
-    """sinh(z)/z for complex z (|z| ≤ 1/2 in use): series below 1e-3, where sinh(z)/z would cancel."""
-    z2 = z * z
-    small = np.abs(z) < 1e-3
-    zb = np.where(small, 1.0, z)
-    return np.where(small, 1.0 + z2 / 6.0 * (1.0 + z2 / 20.0), np.sinh(zb) / zb)
-
-
-def exp_dd(a: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """τ·exp[aτ, dτ] = (e^{aτ} − e^{dτ})/(a − d) for pairs (a, d) at times t: shape (len(t), len(a)).
-    Where |(a − d)τ|/2 ≤ 1/2 it is τ·e^{(a+d)τ/2}·sinh(hτ)/(hτ), h = (a − d)/2: no cancellation,
-    exact at a = d (the double pole's τe^{aτ})."""
-    ht = np.multiply.outer(t, (a - d) / 2.0)
-    near = np.abs(ht) <= 0.5
-    diff = a - d
-    inv = np.where(diff != 0, 1.0 / np.where(diff != 0, diff, 1.0), 0.0)
-    direct = (np.exp(np.multiply.outer(t, a)) - np.exp(np.multiply.outer(t, d))) * inv
-    series = t[:, None] * np.exp(np.multiply.outer(t, (a + d) / 2.0)) * _sinhc(np.where(near, ht, 0.0))
-    return np.where(near, series, direct)
-
-
-def exp_dd_one(pairs, tau: float) -> list:
-    """``exp_dd`` at one instant for a few pairs (Python complex arithmetic: the per-tick path)."""
-    out = []
-    for a, d in pairs:
-        h = (a - d) * 0.5 * tau
-        if abs(h) <= 0.5:
-            sc = 1.0 + h * h / 6.0 * (1.0 + h * h / 20.0) if abs(h) < 1e-3 else cmath.sinh(h) / h
-            out.append(tau * cmath.exp((a + d) * 0.5 * tau) * sc)
-        else:
-            out.append((cmath.exp(a * tau) - cmath.exp(d * tau)) / (a - d))
-    return out
-
-
-#: φ_k(z) by its Taylor series for |z| ≤ PHI_SERIES_RADIUS (N_SERIES terms), else from e^z
-PHI_SERIES_RADIUS = 3.0
-N_SERIES = 32
-#: the response from rest to a polynomial input as a power series in τ (Markov parameters) while
-#: ρτ ≤ TAYLOR_RADIUS (ρ the spectral radius; N_TAYLOR terms: 4^40/40! < 1e-23)
-TAYLOR_RADIUS = 4.0
-N_TAYLOR = 40
-_KMAX = MAX_DEGREE + 1
-_KTAB = _KMAX + 3                     # φ up to k = 9 (the Taylor form of phi_dd_table)
-_SER = np.array([[1.0 / math.factorial(i + k) for k in range(_KTAB + 1)] for i in range(N_TAYLOR)])
-_INV_FACT = np.array([1.0 / math.factorial(k) for k in range(_KTAB + 1)])
-_FACT = np.array([float(math.factorial(k)) for k in range(_KMAX + 1)])
-_ONE_TO = np.arange(1, _KMAX + 2)
-_TAYLOR_POW = np.arange(N_TAYLOR)
-_SER_DD = np.array([[[1.0 / math.factorial(i + m + 1 + k) for m in range(N_SERIES)] for i in range(N_SERIES)]
-                    for k in range(_KMAX + 1)])
-
-
-def _powers(z: np.ndarray, n: int) -> np.ndarray:
-    """z^0 .. z^(n−1) along a new last axis."""
-    P = np.empty(z.shape + (n,), complex)
-    P[..., 0] = 1.0
-    P[..., 1:] = z[..., None]
-    return np.cumprod(P, axis=-1, out=P)
-
-
-def phi_table(z, K: int) -> np.ndarray:
-    """φ_0(z) .. φ_K(z) (φ_0 = e^z, φ_k(z) = Σ_i z^i/(i + k)!), shape z.shape + (K + 1,), K ≤ 9.
-
-    |z| ≤ 3: the series (32 terms; the terms' sum of moduli is at most ~20× the value for
-    Re z ≤ 0); else φ_k = (e^z − Σ_{i<k} z^i/i!)/z^k, whose cancellation is mild for |z| > 3.
-    Relative error ≤ 2e-15 on the closed left half-plane (test/test_spectral.py, vs mpmath)."""
-    z = np.asarray(z, complex)
-    flat = z.ravel()
-    small = np.abs(flat) <= PHI_SERIES_RADIUS
-    out = np.empty((flat.shape[0], K + 1), complex)
-    e = np.exp(flat)
-    if K:
-        all_small = small.all()
-        if all_small or small.any():
-            zs = flat if all_small else np.where(small, flat, 0.0)
-            ser = np.vander(zs, N_SERIES, increasing=True) @ _SER[:N_SERIES, 1:K + 1]
-        if not all_small:
-            zb = np.where(small, 1.0, flat)
-            Pb = np.vander(zb, K + 1, increasing=True)
-            big = (e[:, None] - np.cumsum(Pb[:, :K] * _INV_FACT[:K], axis=-1)) / Pb[:, 1:]
-            ser = np.where(small[:, None], ser, big) if small.any() else big
-        out[:, 1:] = ser
-    out[:, 0] = e
-    return out.reshape(z.shape + (K + 1,))
-
-
-def _derivative_maps(kmax: int):
-    """φ_k^(n) = Σ_i c_ik φ_i from φ_k' = φ_k − kφ_{k+1}: the maps (D, D³) on indices 0..kmax."""
-    D = np.zeros((kmax + 1, kmax + 1))
-    for i in range(kmax + 1):
-        D[i, i] = 1.0
-        if i < kmax:
-            D[i + 1, i] = -float(i)
-    return D, D @ D @ D
-
-
-_DD_TINY = 1e-4
-_D1, _D3 = _derivative_maps(_KTAB)
-
-
-def _dd_taylor(mid: np.ndarray, h: np.ndarray, K: int) -> np.ndarray:
-    P = phi_table(mid, K + 3)
-    return P @ _D1[:K + 4, :K + 1] + (h * h / 6.0)[..., None] * (P @ _D3[:K + 4, :K + 1])
-
-
-def phi_dd_table(x, y, K: int) -> np.ndarray:
-    """Divided differences φ_k[x, y] = (φ_k(x) − φ_k(y))/(x − y) (φ_k'(x) at x = y), k = 0..K,
-    for x ≈ y (a cluster block's diagonal times τ), without dividing by x − y.
-
-    - |x|, |y| ≤ 3 and |x − y|/2 = |h| ≤ 1e-4 (coincident poles: ζ_c = 1, ω_c = ω_r with
-      ζ_c = ζ_r): the odd Taylor series about m = (x + y)/2, φ_k′(m) + φ_k‴(m)h²/6 (next term
-      ~h⁴ ≤ 1e-16), the derivatives from φ_k′ = φ_k − kφ_{k+1} (series values: no cancellation);
-    - else |x|, |y| ≤ 3: the double series Σ_{l,m} x^l y^m/(l + m + 1 + k)!;
-    - else from the exact exp[x, y] (``exp_dd``) upwards, φ_k[x, y] = (φ_{k−1}[x, y] − φ_k(y))/x
-      (Leibniz rule for φ_k = (φ_{k−1} − 1/(k−1)!)/z), dividing by the larger of x, y."""
-    x = np.asarray(x, complex)
-    y = np.asarray(y, complex)
-    h = (x - y) / 2.0
-    mid = (x + y) / 2.0
-    swap = np.abs(y) > np.abs(x)
-    x, y = np.where(swap, y, x), np.where(swap, x, y)              # |x| >= |y|
-    small = np.abs(x) <= PHI_SERIES_RADIUS
-    tiny = small & (np.abs(h) <= _DD_TINY)
-    if tiny.all():
-        return _dd_taylor(mid, h, K)
-    out = np.empty(x.shape + (K + 1,), complex)
-    if small.any():
-        X = _powers(np.where(small, x, 0.0), N_SERIES)
-        Y = _powers(np.where(small, y, 0.0), N_SERIES)
-        ser = np.einsum("...l,klm,...m->...k", X, _SER_DD[:K + 1], Y)
-    near = np.abs(h) <= 0.5
-    e0 = np.where(near, np.exp(mid) * _sinhc(np.where(near, h, 0.0)),
-                  (np.exp(x) - np.exp(y)) / np.where(near, 1.0, x - y))
-    out[..., 0] = e0
-    if K:
-        py = phi_table(y, K)
-        xb = np.where(small, 1.0, x)
-        prev = e0
-        for k in range(1, K + 1):
-            prev = (prev - py[..., k]) / xb
-            out[..., k] = np.where(small, ser[..., k], prev) if small.any() else prev
-    if tiny.any():
-        out = np.where(tiny[..., None], _dd_taylor(np.where(tiny, mid, 0.0), h, K), out)
-    return out
 
 
 # -- the plan --------------------------------------------------------------------------------------
@@ -514,7 +362,7 @@ class Plan:
         self._size = rows * 2 * nc
         work = max(1, rows * 2 * nc)
         self.chunk = int(min(4096, max(64, 2 ** math.floor(math.log2(240_000 / work)))))
-        self._inputs = {}
+        self.inputs = {}                                 # closed_form.input_response's cache
 
     # -- per segment -------------------------------------------------------------------------
     def residues(self, x: np.ndarray) -> np.ndarray:
@@ -543,14 +391,6 @@ class Plan:
             out[:, i] = C @ v
             v = A @ v
         return out
-
-    def input_response(self, b_in: np.ndarray) -> "InputResponse":
-        """The response from rest to polynomial inputs through input vector ``b_in`` (cached)."""
-        key = b_in.tobytes()
-        ir = self._inputs.get(key)
-        if ir is None:
-            ir = self._inputs[key] = InputResponse(self, b_in)
-        return ir
 
 
 class _BigBlocks:
@@ -595,231 +435,6 @@ class _BigBlocks:
             y += np.einsum("rkp,ktp->rt", Lf, q).real
 
 
-class InputResponse:
-    """The exact response from rest of a ``Plan``'s system to a polynomial input u(τ) = Σ_j u_j τ^j
-    (degree ≤ MAX_DEGREE) entering through the fixed input vector B (the servo's ω_c²γ_in, or a
-    mode forcing κ_r·u):
-
-        F(τ) = ∫_0^τ e^{A(τ−s)} B u(s) ds = Σ_j u_j j! τ^{j+1} φ_{j+1}(Aτ) B.
-
-    - ρτ ≤ TAYLOR_RADIUS: the power series F(τ) = Σ_i C A^i B τ^i Σ_j u_j j! τ^{j+1}/(i + j + 1)!
-      with the real Markov parameters C A^i B (``Plan.markov``): one small product, no poles;
-    - else the spectral form: per pole column Σ_j u_j j! τ^{j+1} φ_{j+1}(λτ), per 2×2 pair (the
-      off-diagonal of φ_k of the block) Σ_j u_j j! τ^{j+2} φ_{j+1}[aτ, dτ] (``phi_table``,
-      ``phi_dd_table``), the residues being the plan's map applied to B; larger blocks by the
-      augmented exponential."""
-
-    def __init__(self, plan: Plan, b_in: np.ndarray):
-        RR = plan.residues(b_in)
-        nc = plan.n_cols
-        R = RR[:, :nc] - 1j * RR[:, nc:]
-        M = plan.M
-        self.plan = plan
-        self.Gp = np.ascontiguousarray(R[:, :M])
-        self.Gd = np.ascontiguousarray(R[:, M + 1:])
-        self.poles = plan.poles
-        self.big_weights = plan.big.weights(b_in) if plan.big is not None else None
-        self.markov = plan.markov(b_in, N_TAYLOR)
-        #: τ below which the power series is used
-        self.t_taylor = TAYLOR_RADIUS / plan.radius if plan.radius > 0 else math.inf
-
-    def add_one(self, y: np.ndarray, tau: float, coeffs: np.ndarray) -> None:
-        """y (rows,) += the response at one instant τ [s] (the per-tick path of ``add``)."""
-        K = coeffs.shape[0]
-        w = coeffs * _FACT[:K] * np.power(tau, _ONE_TO[:K])                     # j! u_j τ^{j+1}
-        if tau <= self.t_taylor:
-            y += self.markov @ ((_SER[:, 1:K + 1] @ w) * np.power(tau, _TAYLOR_POW))
-            return
-        acc = self.Gp @ (phi_table(self.poles * tau, K)[:, 1:] @ w)
-        plan = self.plan
-        if plan.pairs:
-            acc += self.Gd @ (phi_dd_table(plan.pair_a * tau, plan.pair_d * tau, K)[:, 1:] @ (w * tau))
-        y += acc.real
-        if self.big_weights is not None:
-            plan.big.add_input(y[:, None], np.array([float(tau)]), self.big_weights, coeffs)
-
-    def add(self, y: np.ndarray, t: np.ndarray, coeffs: np.ndarray) -> None:
-        """y (rows, len(t)) += the response at times t [s] to Σ_j coeffs[j] τ^j."""
-        K = coeffs.shape[0]
-        tp = np.power.outer(t, _ONE_TO[:K]) * (coeffs * _FACT[:K])[None, :]    # j! u_j τ^{j+1}
-        short = t <= self.t_taylor
-        if short.any():
-            ts = t[short]
-            y[:, short] += self.markov @ ((tp[short] @ _SER[:, 1:K + 1].T) * np.power.outer(ts, _TAYLOR_POW)).T
-        if short.all():
-            return
-        long_ = ~short
-        t, tp = t[long_], tp[long_]
-        P = phi_table(np.multiply.outer(t, self.poles), K)                     # (nt, M, K+1)
-        acc = self.Gp @ np.einsum("tmk,tk->mt", P[:, :, 1:], tp)
-        plan = self.plan
-        if plan.pairs:
-            D = phi_dd_table(np.multiply.outer(t, plan.pair_a), np.multiply.outer(t, plan.pair_d), K)
-            acc += self.Gd @ np.einsum("tmk,tk->mt", D[:, :, 1:], tp * t[:, None])
-        yl = acc.real
-        if self.big_weights is not None:
-            plan.big.add_input(yl, t, self.big_weights, coeffs)
-        y[:, long_] += yl
-
-
-# -- a closed form on a plan ---------------------------------------------------------------------
-#: instants per block when a polynomial input is evaluated at many instants (bounded temporaries)
-POLY_CHUNK = 256
-
-
-class ClosedForm:
-    """One segment's exact solution on a ``Plan``:
-
-        y(τ) = const + Re(R·b(τ)) + big blocks + F_u(τ) + P(τ),
-
-    R = ``residues`` ([Re R | −Im R] from ``Plan.residues``, possibly with the spare pole slot set
-    to a forcing frequency: ``lam``), F_u the response from rest to the polynomial input u
-    (``InputResponse``), P(τ) polynomials added to a few rows directly (``direct``: the servo's
-    ω_c²γ_in in γ̈, a measured γ). At τ = 0 the initial state ``y0`` is returned exactly.
-    For many instants, columns whose residues are all exactly zero (an unused forcing slot, a mode
-    with Γ_r = 0 at rest) are dropped: they would add exact zeros. Subclasses set the fields with
-    ``_set``."""
-
-    def _set(self, plan: Plan, residues: np.ndarray, lam: np.ndarray, x: np.ndarray, const: np.ndarray,
-             y0: Optional[np.ndarray], input_response: Optional["InputResponse"] = None,
-             u: Optional[np.ndarray] = None, direct_rows=None, direct_coef: Optional[np.ndarray] = None) -> None:
-        self._plan, self._const, self._y0 = plan, const, y0
-        self._RR, self._lam = residues, lam
-        self._form = None                                # the many-instant form, built on first evaluate
-        self._Rc = None                                  # complex residues, built on first evaluate_one
-        self._bigw = plan.big.weights(x) if plan.big is not None else None
-        self._input, self._u = (input_response, u) if u is not None else (None, None)
-        self._drows, self._dcoef = direct_rows, direct_coef
-        # the plain case (no pair columns, no larger blocks, no polynomial input): one mat-vec
-        self._plain = not plan.pairs and self._bigw is None and self._input is None and direct_rows is None
-        self._chunk = plan.chunk if self._input is None else min(plan.chunk, POLY_CHUNK)
-        self.n_rows = plan.rows
-
-    @property
-    def poles(self) -> np.ndarray:
-        """The plan's distinct single poles (conjugate pairs folded)."""
-        return self._plan.poles
-
-    @property
-    def residues(self) -> np.ndarray:
-        """Complex residues (rows, M) of the plan's single-pole terms Re(R_k e^{λ_k τ}) (``poles``)."""
-        M, nc = self._plan.M, self._plan.n_cols
-        return self._RR[:, :M] - 1j * self._RR[:, nc:nc + M]
-
-    @property
-    def clustered(self) -> bool:
-        """True if the plan in use has cluster blocks (repeated or nearly repeated poles)."""
-        return self._plan.clustered
-
-    def _many(self) -> tuple:
-        """The many-instant form: residues and basis data without the columns whose residues are
-        all exactly zero (built once, on the first ``evaluate``)."""
-        if self._form is None:
-            plan, RR, lam = self._plan, self._RR, self._lam
-            nc, m = plan.n_cols, plan.M + 1
-            used = RR.any(axis=0)
-            used = used[:nc] | used[nc:]
-            if used.all():
-                pairs, pa, pd = plan.pairs, plan.pair_a, plan.pair_d
-            else:
-                keep = np.flatnonzero(used)
-                RR = RR[:, np.concatenate([keep, nc + keep])]
-                ke, kp = keep[keep < m], keep[keep >= m] - m
-                lam = lam[ke]
-                pairs, pa, pd = [plan.pairs[i] for i in kp.tolist()], plan.pair_a[kp], plan.pair_d[kp]
-            self._form = (RR, np.ascontiguousarray(lam.real), np.ascontiguousarray(lam.imag), pairs, pa, pd)
-        return self._form
-
-    def _basis(self, form: tuple, t: np.ndarray) -> np.ndarray:
-        """[Re b; Im b] (2·columns, len(t)): e^{λτ} = e^{aτ}(cos bτ + i sin bτ) for the exponential
-        columns (real exp/cos/sin, vectorised), τ·exp[aτ, dτ] for the pairs."""
-        RR, lre, lim, pairs, pa, pd = form
-        nc, m = RR.shape[1] // 2, lre.shape[0]
-        E = np.empty((2 * nc, t.shape[0]))
-        ea = np.exp(np.multiply.outer(lre, t))
-        ph = np.multiply.outer(lim, t)
-        np.cos(ph, out=E[:m])
-        np.sin(ph, out=E[nc:nc + m])
-        E[:m] *= ea
-        E[nc:nc + m] *= ea
-        if pairs:
-            D = exp_dd(pa, pd, t).T
-            E[m:nc], E[nc + m:] = D.real, D.imag
-        return E
-
-    def _extras(self, y: np.ndarray, t: np.ndarray) -> None:
-        plan = self._plan
-        if self._bigw is not None:
-            plan.big.add(y, t, self._bigw)
-        if self._input is not None:
-            self._input.add(y, t, self._u)
-        if self._drows is not None:
-            y[self._drows] += np.polynomial.polynomial.polyval(t, self._dcoef.T)
-
-    def evaluate(self, tau) -> np.ndarray:
-        """Rows at ``tau`` [s] (scalar or 1-D): shape (rows, len(tau))."""
-        t = np.atleast_1d(np.asarray(tau, dtype=float))
-        if t.ndim != 1:
-            raise InputError("tau", f"expected a scalar or 1-D array, got shape {t.shape}")
-        if not np.all(np.isfinite(t)):
-            raise InputError("tau", "must be finite")
-        y = np.empty((self.n_rows, t.shape[0]))
-        extras = self._bigw is not None or self._input is not None or self._drows is not None
-        # blocks of instants: bounded temporaries, and products small enough that BLAS stays on
-        # one thread (a threaded GEMM is several times slower on a loaded machine)
-        chunk = self._chunk
-        form = self._many()
-        for i0 in range(0, t.shape[0], chunk):
-            tc = t[i0:i0 + chunk]
-            yc = y[:, i0:i0 + chunk]
-            np.matmul(form[0], self._basis(form, tc), out=yc)
-            if extras:
-                self._extras(yc, tc)
-        y += self._const[:, None]
-        if self._y0 is not None:
-            zero = t == 0.0
-            if zero.any():
-                y[:, zero] = self._y0[:, None]           # the initial state itself, exactly
-        return y
-
-    def evaluate_one(self, tau: float) -> np.ndarray:
-        """Rows at one instant τ [s] (the fast path): shape (rows,)."""
-        if tau == 0.0 and self._y0 is not None:
-            return self._y0.copy()
-        Rc = self._Rc
-        if Rc is None:
-            plan, RR = self._plan, self._RR
-            nc = plan.n_cols
-            if self._plain and self._lam is plan.lam:        # the forcing slot is unused: leave it out
-                M = plan.M
-                Rc = self._Rc = RR[:, :M] - 1j * RR[:, nc:nc + M]
-                self._lam1 = plan.poles
-            else:
-                Rc = self._Rc = RR[:, :nc] - 1j * RR[:, nc:]
-                self._lam1 = self._lam
-        if self._plain:
-            return (Rc @ np.exp(self._lam1 * tau)).real + self._const
-        plan = self._plan
-        if plan.pairs:
-            b = np.empty(plan.n_cols, dtype=complex)
-            np.exp(self._lam * tau, out=b[:plan.M + 1])
-            b[plan.M + 1:] = exp_dd_one(plan.pairs, tau)
-            y = (Rc @ b).real + self._const
-        else:
-            y = (Rc @ np.exp(self._lam * tau)).real + self._const
-        if self._bigw is not None:
-            plan.big.add(y[:, None], np.array([float(tau)]), self._bigw)
-        if self._input is not None:
-            self._input.add_one(y, tau, self._u)
-        if self._drows is not None:
-            for row, coef in zip(self._drows, self._dcoef.tolist()):
-                acc = 0.0
-                for ck in reversed(coef):
-                    acc = acc * tau + ck
-                y[row] += acc
-        return y
-
-
 # -- cache -------------------------------------------------------------------------------------------
 #: plans kept (least recently used dropped)
 PLAN_CACHE_SIZE = 32
@@ -846,7 +461,7 @@ def clear_plan_cache() -> None:
 
 def free_modes_plan(omega: np.ndarray, zeta: np.ndarray) -> Plan:
     """The cached plan of the free, uncoupled modes (no driver; rows γ, γ̇, γ̈ stay zero): input
-    vector x = [η, η̇]; forcing enters through ``input_response`` (a point force, a measured γ̈)."""
+    vector x = [η, η̇]; forcing enters through ``closed_form.input_response`` (a point force, a measured γ̈)."""
     return cached_plan(("modes",) + model_key(omega, zeta, None)[:2],
                        lambda: Plan(np.zeros((0, 0)), np.zeros(0), np.zeros((3, 0)), omega, zeta, np.zeros_like(omega)))
 

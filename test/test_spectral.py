@@ -9,7 +9,9 @@ import pytest
 import scipy.linalg
 
 from efw_ros import spectral
-from efw_ros.spectral import ClosedForm, Plan, exp_dd, exp_dd_one, phi_dd_table, phi_table
+from efw_ros.closed_form import ClosedForm, input_response
+from efw_ros.phi_functions import exp_dd, exp_dd_one, phi_dd_table, phi_table
+from efw_ros.spectral import Plan
 
 mp.mp.dps = 40
 
@@ -113,7 +115,7 @@ def test_plan_free_and_input_response_vs_expm(zc, omega, zeta):
     u = np.array([0.0, 0.7, -2.0, 3.0])
     free_form = ClosedForm()
     free_form._set(plan, plan.residues(x0), plan.lam, x0, np.zeros(plan.rows), None)
-    ir = plan.input_response(B)
+    ir = input_response(plan, B)
     assert np.allclose(plan.markov(B, 6), np.array([C @ np.linalg.matrix_power(A, i) @ B for i in range(6)]).T,
                        rtol=1e-13, atol=0)
     for tau in (1e-4, 0.003, ir.t_taylor * 1.5, 0.4, 2.5):

@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 from efw_ros.response import SegmentResponse, WingModes
 from efw_ros.servo import FlapCommand, Servo
 from efw_ros.timeline import Timeline
+from test_response import rel_err
 
 PAPER_F = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
 PAPER_GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
@@ -39,15 +40,6 @@ def integrate(servo, gamma_in, omega, zeta, gim, tau, x0):
     y = sol.y * scale[:, None]
     gdd = wc * wc * (np.array([gamma_in(t) for t in tau]) - y[0]) - 2 * zc * wc * y[1]
     return np.vstack([y[:2], gdd, y[2:]])
-
-
-def rel_err(y, ref):
-    """max|error|/max|value| per row; identically zero rows must be reproduced exactly."""
-    out = []
-    for a, b in zip(y, ref):
-        m = np.abs(b).max()
-        out.append(np.abs(a - b).max() / m if m > 0 else (0.0 if np.all(a == 0) else np.inf))
-    return np.array(out)
 
 
 def horner(p):

@@ -1,4 +1,4 @@
-"""Speed of the exact closed form (efw_ros.timeline / response / measured / kinematics).
+"""Speed of the exact closed form (efw_ros.core.timeline / response / measured / kinematics).
 
 1. The paper's scenario (Table 1–3, 10 modes) at 10,000 instants over 0–10 s: closed form
    (building the two segments + evaluating) against scipy's DOP853 at rtol 1e-12 of the same ODE,
@@ -52,9 +52,20 @@ CASES = [(s, kind) for s in SERVOS for kind in ("hold", "sine", "new frequency")
          ("ζ_c = 1", "paper scenario, 10,000 instants (evaluate)")]
 
 
+def _core(module: str, *names):
+    """``names`` from efw_ros.core.<module> (this tree) or efw_ros.<module> (the flat layout of the
+    old revision the benchmark compares with)."""
+    import importlib
+    try:
+        mod = importlib.import_module(f"efw_ros.core.{module}")
+    except ModuleNotFoundError:
+        mod = importlib.import_module(f"efw_ros.{module}")
+    return tuple(getattr(mod, n) for n in names)
+
+
 # -- the worker: runs in a subprocess against whichever efw_ros is on sys.path -------------------------
 def _commands(kind, rng, n):
-    from efw_ros.servo import FlapCommand
+    FlapCommand, = _core("servo", "FlapCommand")
     if kind == "hold":
         return [FlapCommand.hold(float(rng.uniform(-0.5, 0.5))) for _ in range(n)]
     if kind == "sine":
@@ -64,7 +75,7 @@ def _commands(kind, rng, n):
         return [FlapCommand.sine(float(rng.uniform(0, 0.4)), float(rng.uniform(0.1, 10.0))) for _ in range(n)]
     if not hasattr(FlapCommand, "polynomial"):
         return None
-    from efw_ros.trajectory import trajectory_pieces
+    trajectory_pieces, = _core("trajectory", "trajectory_pieces")
     t = np.arange(1, n + 1) * 5e-3
     w = 2 * np.pi * 8.0
     pos, vel, acc = 0.4 * np.sin(w * t), 0.4 * w * np.cos(w * t), -0.4 * w * w * np.sin(w * t)
@@ -76,8 +87,8 @@ def _commands(kind, rng, n):
 
 
 def _worker(rounds_out):
-    from efw_ros.servo import Servo
-    from efw_ros.timeline import Timeline
+    Servo, = _core("servo", "Servo")
+    Timeline, = _core("timeline", "Timeline")
     rng = np.random.default_rng(1)
     out = {}
     for label, kind in CASES:
@@ -85,7 +96,7 @@ def _worker(rounds_out):
         key = f"{label} | {kind}"
         if kind.startswith("joint-state"):
             try:
-                from efw_ros.measured import JointStateFollower
+                JointStateFollower, = _core("measured", "JointStateFollower")
             except ImportError:
                 continue
             f = JointStateFollower(OMEGA, ZR, GIM, max_intervals=64)
@@ -101,7 +112,7 @@ def _worker(rounds_out):
             out[key] = times[5:]
             continue
         servo = Servo(zc, wc)
-        from efw_ros.servo import FlapCommand
+        FlapCommand, = _core("servo", "FlapCommand")
         tl = Timeline(servo, OMEGA, ZR, GIM, initial_command=FlapCommand.sine(0.3, 2.0), max_segments=64)
         if kind.startswith("paper scenario"):
             tl = Timeline(servo, OMEGA, ZR, GIM, initial_command=FlapCommand.sine(math.radians(30), 1.0))
@@ -142,8 +153,8 @@ def _worker(rounds_out):
 
 def _best_worker(out):
     """Best-case figures (minimum over repeats, timeit style) of the per-instant and chaining paths."""
-    from efw_ros.servo import FlapCommand, Servo
-    from efw_ros.timeline import Timeline
+    FlapCommand, Servo = _core("servo", "FlapCommand", "Servo")
+    Timeline, = _core("timeline", "Timeline")
     res = {}
     t_all = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
     for label in ("paper servo", "ζ_c = 1"):
@@ -151,9 +162,9 @@ def _best_worker(out):
         tl = Timeline(Servo(zc, wc), OMEGA, ZR, GIM, initial_command=FlapCommand.sine(math.radians(30), 1.0))
         tl.command(4_200_000_000, FlapCommand.hold(math.radians(5)))
         res[f"{label} | one instant (Timeline.state)"] = min(
-            timeit.repeat(lambda: tl.state(5_123_456_789), number=5000, repeat=5)) / 5000
+            timeit.repeat(lambda tl=tl: tl.state(5_123_456_789), number=5000, repeat=5)) / 5000
         res[f"{label} | 10,000 instants (Timeline.evaluate)"] = min(
-            timeit.repeat(lambda: tl.evaluate(t_all), number=2, repeat=5)) / 2
+            timeit.repeat(lambda tl=tl: tl.evaluate(t_all), number=2, repeat=5)) / 2
         rng = np.random.default_rng(2)
         for kind in ("hold", "sine", "new frequency"):
             cmds = _commands(kind, rng, 201)
@@ -210,7 +221,7 @@ def chaining_table(old_rev, rounds: int):
     for label, kind in CASES:
         key = f"{label} | {kind}"
 
-        def fmt(d):
+        def fmt(d, key=key):
             if key not in d:
                 return f"{'-':>14s} {'-':>7s} {'-':>7s}"
             v = np.array(d[key]) * 1e6
@@ -232,8 +243,8 @@ def chaining_table(old_rev, rounds: int):
 
 # -- sections 1 and 2 --------------------------------------------------------------------------------
 def closed_form(t_ns):
-    from efw_ros.servo import FlapCommand, Servo
-    from efw_ros.timeline import Timeline
+    FlapCommand, Servo = _core("servo", "FlapCommand", "Servo")
+    Timeline, = _core("timeline", "Timeline")
     tl = Timeline(Servo(ZC, WC), OMEGA, ZR, GIM, initial_command=FlapCommand.sine(math.radians(30), 1.0))
     tl.command(4_200_000_000, FlapCommand.hold(math.radians(5)))
     return tl.evaluate(t_ns)[0]
@@ -243,7 +254,7 @@ def integrated(t, scaled=False):
     """DOP853 rtol 1e-12 of the same ODE, chained at 4.2 s. ``scaled``: each state component
     divided by its magnitude (from a coarse rtol 1e-7 pass, not timed) so that the error control
     resolves the small high modes too: the form the tests use, reaching ~1e-11."""
-    from efw_ros.servo import FlapCommand
+    FlapCommand, = _core("servo", "FlapCommand")
     sine, hold = FlapCommand.sine(math.radians(30), 1.0), FlapCommand.hold(math.radians(5))
 
     def rhs(tt, x, gin):
@@ -288,9 +299,9 @@ def main():
         _best_worker(sys.stdout)
         return
     sys.path.insert(0, str(ROOT))
-    from efw_ros.kinematics import deformed_positions, elastic_displacement
-    from efw_ros.servo import FlapCommand, Servo
-    from efw_ros.timeline import Timeline
+    deformed_positions, elastic_displacement = _core("kinematics", "deformed_positions", "elastic_displacement")
+    FlapCommand, Servo = _core("servo", "FlapCommand", "Servo")
+    Timeline, = _core("timeline", "Timeline")
     t_ns = np.linspace(0, 10_000_000_000, 10_000).round().astype(np.int64)
     t = t_ns * 1e-9
     rows = []

@@ -1,4 +1,4 @@
-"""Joint-state input (efw_ros.measured.JointStateFollower) against the segment-driven closed form.
+"""Joint-state input (efw_ros.core.measured.JointStateFollower) against the segment-driven closed form.
 
 The paper's scenario (Table 3: 30°, 1 Hz sine from rest, hold 5° at 4.2 s, ζ_c = 0.5,
 ω_c = 6 rad/s) on the paper's wing (config/rrs_wing.yaml, FE, 10 modes, ζ_r = 0.07). The exact
@@ -21,11 +21,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from efw_ros.fem import solve_modes  # noqa: E402
-from efw_ros.measured import JointStateFollower  # noqa: E402
-from efw_ros.servo import FlapCommand, Servo  # noqa: E402
-from efw_ros.timeline import Timeline  # noqa: E402
-from efw_ros.wing_config import installed_config, load_wing_config  # noqa: E402
+from efw_ros.core.fem import solve_modes  # noqa: E402
+from efw_ros.core.measured import JointStateFollower  # noqa: E402
+from efw_ros.core.resources import installed_config  # noqa: E402
+from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
+from efw_ros.core.timeline import Timeline  # noqa: E402
+from efw_ros.core.wing_config import load_wing_config  # noqa: E402
 
 RATES = (100, 200, 400, 1000)
 

@@ -1,7 +1,7 @@
 """CalculiX cross-check of the plate + rod modal model, and the CalculiX deck writer and reader.
 
 The paper's wing (config/rrs_wing.yaml, 25 × 15) is written as a CalculiX deck (S8R shells, B32R
-rod), solved by ccx once per session, read back and compared with efw_ros.fem.solve_modes on the
+rod), solved by ccx once per session, read back and compared with efw_ros.core.fem.solve_modes on the
 same mesh and support, with analytic masses and with the paper's Table 1 / Table 2.
 """
 import math
@@ -14,11 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from efw_ros import calculix
-from efw_ros.calculix import CalculixError, read_frequency_result, run_ccx, write_frequency_deck
-from efw_ros.errors import InputError
-from efw_ros.modal_model import load_modal_model
-from efw_ros.wing_config import Mesh, Rod, Support, load_wing_config
+from efw_ros.core import calculix
+from efw_ros.core.calculix import CalculixError, run_ccx, write_frequency_deck
+from efw_ros.core.calculix_results import out_of_plane_share, read_frequency_result
+from efw_ros.core.errors import InputError
+from efw_ros.core.model_sources import load_modal_model
+from efw_ros.core.wing_config import Mesh, Rod, Support, load_wing_config
 
 ROOT = Path(__file__).resolve().parents[1]
 N_COMPARE = 9
@@ -48,7 +49,7 @@ def ccx_run(cfg, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def fem_model(cfg):
-    from efw_ros.fem import solve_modes
+    from efw_ros.core.fem import solve_modes
     return solve_modes(cfg)
 
 
@@ -139,7 +140,7 @@ def test_ccx_mass_and_hinge_inertia_analytic(ccx_run):
 
 
 def test_ccx_in_plane_mode_is_the_papers_sixth(ccx_run):
-    share = calculix.out_of_plane_share(ccx_run["dat"])
+    share = out_of_plane_share(ccx_run["dat"])
     in_plane = np.flatnonzero(share < 0.5)
     assert share[share >= 0.5].min() > 0.999 and share[in_plane].max() < 1e-6   # cleanly separated
     first = in_plane[0]
@@ -166,8 +167,10 @@ def test_ccx_gim_equals_lumped_sum_phi_y_dm(ccx_run):
     shapes with lumped nodal masses: same sign (our w-up convention) and size."""
     m = ccx_run["oop"]
     nc, ns = 15, 25
-    wx = np.ones(nc + 1); wx[[0, -1]] = 0.5
-    wy = np.ones(ns + 1); wy[[0, -1]] = 0.5
+    wx = np.ones(nc + 1)
+    wx[[0, -1]] = 0.5
+    wy = np.ones(ns + 1)
+    wy[[0, -1]] = 0.5
     dm = np.outer(wy, wx) * (0.300 / nc) * (0.500 / ns) * 0.001 * 2710.0
     dm[:, 0] += wy * (0.500 / ns) * math.pi * 0.002 ** 2 * 2710.0
     dm = dm.ravel()
@@ -178,7 +181,7 @@ def test_ccx_gim_equals_lumped_sum_phi_y_dm(ccx_run):
 
 
 # ---------------------------------------------------------------------------------------------
-# CalculiX against efw_ros.fem on the same mesh and support
+# CalculiX against efw_ros.core.fem on the same mesh and support
 # ---------------------------------------------------------------------------------------------
 
 def test_fem_frequencies_match_ccx(ccx_run, fem_model):
@@ -216,7 +219,7 @@ def test_fem_matches_ccx_for_other_supports_and_rods(cfg, tmp_path, variant):
     """The same comparison for other support intervals and rods (one 25 x 15 ccx run each).
     Measured (clamp 0-20 mm / no rod / whole root + tube): max |f ratio - 1| 0.61 / 1.19 / 0.67 %,
     MAC >= 0.999, |dGamma| <= 0.2 % of max|Gamma|."""
-    from efw_ros.fem import solve_modes
+    from efw_ros.core.fem import solve_modes
     c = replace(cfg, **VARIANTS[variant])
     ccx, _ = calculix.solve_modes_ccx(c, tmp_path, n_modes=N_COMPARE)
     ours = solve_modes(c)

@@ -10,16 +10,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from sensor_msgs.msg import JointState, PointCloud2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness  # noqa: E402
 
-from efw_ros import bag_analysis as ba  # noqa: E402
-from efw_ros.kinematics import deformed_positions, elastic_displacement  # noqa: E402
-from efw_ros.modal_model import modal_model_for  # noqa: E402
-from efw_ros.scenario import load_scenario  # noqa: E402
-from efw_ros.timeline import Timeline  # noqa: E402
-from efw_ros.wing_config import load_wing_config  # noqa: E402
+from efw_ros.analysis.bag import read_bag  # noqa: E402
+from efw_ros.analysis.key_numbers import scenario_start_ns  # noqa: E402
+from efw_ros.analysis.reevaluation import extrapolated_state, reevaluate, replay_timeline, unique_segments  # noqa: E402
+from efw_ros.core.kinematics import deformed_positions, elastic_displacement  # noqa: E402
+from efw_ros.core.model_sources import modal_model_for  # noqa: E402
+from efw_ros.core.scenario import load_scenario  # noqa: E402
+from efw_ros.core.timeline import Timeline  # noqa: E402
+from efw_ros.core.wing_config import load_wing_config  # noqa: E402
+from efw_ros.interfaces import topics  # noqa: E402
+from efw_ros.interfaces.topics import EFW_TOPICS  # noqa: E402
+from efw_ros.ros.graph import GraphWatch  # noqa: E402
+from efw_ros.ros.recorder import NODE_NAME as RECORDER_NODE  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
 initial_angle_deg: 0.0
@@ -30,14 +37,19 @@ commands:
 """
 
 
-def _wait_output(p, text, timeout=60):
-    assert RosHarness.wait_for(lambda: text in p.output() or not p.alive(), timeout, 0.05), p.output()
-    assert p.alive(), p.output()
+def _wait(what, pred, procs, timeout=60):
+    """Wait for ``pred`` (the graph or the messages a GraphWatch sees), failing early with the
+    output of a process that exited."""
+    ok = RosHarness.wait_for(lambda: pred() or not all(p.alive() for p in procs), timeout, 0.05)
+    dead = [p for p in procs if not p.alive()]
+    assert not dead, f"{dead[0].module} exited while waiting for {what}:\n{dead[0].output()}"
+    assert ok and pred(), f"timed out waiting for {what}"
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory, config_dir):
-    """One recorded run of the short scenario (module-scoped: ~10 s of processes)."""
+    """One recorded run of the short scenario (module-scoped: ~10 s of processes). The nodes are
+    known to be up from the ROS graph and their first messages (GraphWatch), not their logs."""
     d = tmp_path_factory.mktemp("e2e")
     scenario_path = d / "short.yaml"
     scenario_path.write_text(SHORT)
@@ -45,18 +57,26 @@ def run(tmp_path_factory, config_dir):
     cache = d / "cache"
     model = modal_model_for(load_wing_config(wing), cache_dir=cache)
     bag = d / "bag"
+    watch = GraphWatch("efw_e2e_watch")
+    watch.watch(topics.JOINT_STATES, JointState)
+    watch.watch(topics.POINTS, PointCloud2)
     rec = NodeProcess("efw_ros.cli", args=["record", "--out", str(bag)])
     procs = [rec]
     try:
-        _wait_output(rec, "recording into")
-        servo = NodeProcess("efw_ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0, "initial_angle": 0.0})
-        wingp = NodeProcess("efw_ros.wing_node", {"wing_config": str(wing), "cache_dir": str(cache)})
+        _wait("the recorder's subscriptions", lambda: all(RECORDER_NODE in watch.subscribers(t) for t in EFW_TOPICS),
+              procs)
+        servo = NodeProcess("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0, "initial_angle": 0.0})
+        wingp = NodeProcess("efw_ros.ros.wing_node", {"wing_config": str(wing), "cache_dir": str(cache)})
         procs += [servo, wingp]
-        _wait_output(servo, "holding")
-        _wait_output(wingp, "publishing at")
-        for topic in ("/servo/segment", "/joint_states", "/wing/points"):   # matched before the first command
-            _wait_output(rec, f"first message on {topic}\n")
-        player = NodeProcess("efw_ros.command_player", {"scenario": str(scenario_path), "min_subscribers": 2,
+        _wait("servo_node", lambda: watch.count(topics.JOINT_STATES) > 0
+              and all("servo_node" in watch.subscribers(t) for t in topics.COMMAND_TOPICS), procs)
+        _wait("wing_node", lambda: watch.count(topics.POINTS) > 0, procs)
+        for topic in (topics.SEGMENT, topics.JOINT_STATES, topics.POINTS):   # subscribed before the first command
+            _wait(f"the recorder on {topic}", lambda t=topic: RECORDER_NODE in watch.subscribers(t)
+                  and bool(watch.publishers(t)), procs)
+        watch.unwatch(topics.JOINT_STATES)
+        watch.unwatch(topics.POINTS)
+        player = NodeProcess("efw_ros.ros.command_player", {"scenario": str(scenario_path), "min_subscribers": 2,
                                                         "wait_for_subscribers": 30.0})
         procs.append(player)
         assert player.wait(60) == 0, player.output()
@@ -66,10 +86,11 @@ def run(tmp_path_factory, config_dir):
         for p in (servo, wingp):
             p.stop(signal.SIGINT)
     finally:
+        watch.close()
         for p in procs:
             p.close()
     return dict(dir=d, bag=bag, model=model, cache=cache, scenario=load_scenario(scenario_path),
-                recording=ba.read_bag(bag), rec_log=rec_log)
+                recording=read_bag(bag), rec_log=rec_log)
 
 
 def core_timeline(run):
@@ -97,7 +118,7 @@ def test_message_counts_match_the_publish_rates(run):
         assert f"{topic}" in run["rec_log"] and f"{t_ns.size} messages" in run["rec_log"]
     assert rec.n_nodes == 416 and rec.points_frame == "wing_hinge"
     # the run covers the scenario: clouds from before the first command to past t_end
-    start = ba.scenario_start_ns(ba.unique_segments(rec))
+    start = scenario_start_ns(unique_segments(rec))
     assert rec.points_t_ns[0] < start and (rec.points_t_ns[-1] - start) * 1e-9 > 2.0
 
 
@@ -114,9 +135,9 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     # previous segment: every cloud equals the final history's closed form or that extrapolation
     dx = np.abs(xyz - rec.points[:, :, :3]).max(axis=(1, 2))
     dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
-    ye = ba.extrapolated_rows(ba.replay_timeline(ba.unique_segments(rec), model).timeline, rec.points_t_ns)
-    we = elastic_displacement(model.shapes, np.nan_to_num(ye[3:3 + model.n_modes]))
-    xe = deformed_positions(model.nodes, we, np.nan_to_num(ye[0]), frame="rep103")
+    se = extrapolated_state(replay_timeline(unique_segments(rec), model).timeline, rec.points_t_ns)
+    we = elastic_displacement(model.shapes, np.nan_to_num(se.eta))
+    xe = deformed_positions(model.nodes, we, np.nan_to_num(se.gamma), frame="rep103")
     dxe = np.abs(xe - rec.points[:, :, :3]).max(axis=(1, 2))
     dwe = np.abs(we - rec.points[:, :, 3]).max(axis=1)
     # float32 fields: a few ulp. Both x, y, z and w are checked: within a ms of a command the stale
@@ -125,7 +146,7 @@ def test_recorded_gamma_and_points_equal_the_closed_form(run):
     assert np.all(exact | ((dxe < 2e-7) & (dwe < 5e-8)))
     assert np.sum(~exact) <= 0.05 * exact.size                           # a few ticks per command at most
     assert np.max(np.abs(w)) > 5e-3                                      # the wing did bend
-    r = ba.reevaluate(rec, model)
+    r = reevaluate(rec, model)
     assert r.n_unexplained == 0 and r.n_extrapolated == np.sum(~exact) and r.points_xyz_settled < 2e-7
     assert r.points_w_settled < 5e-8
     assert r.eta_rel_settled < 1e-9
@@ -193,7 +214,7 @@ def test_efw_demo_runs_the_nodes_and_cleans_up(tmp_path):
     assert work not in ps and str(out / "bag") not in ps
     for name in ("demo_flap_angle.png", "demo_node_histories.png", "demo_first_cycle.png", "report.md"):
         assert (out / name).is_file()
-    assert f"results in {out}/" in r.stdout and "recorder receives servo and wing" in r.stdout
-    rec = ba.read_bag(out / "bag")
+    assert f"results in {out}/" in r.stdout and "recorder subscribed to servo and wing" in r.stdout
+    rec = read_bag(out / "bag")
     assert rec.counts["/flap_sine_cmd"] == 1 and rec.counts["/flap_angle_cmd"] == 1
     assert "messages equal to neither: 0" in (out / "report.md").read_text()

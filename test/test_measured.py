@@ -10,10 +10,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
-from efw_ros.errors import InputError
-from efw_ros.measured import GAP_RESTARTED, JointStateFollower
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.timeline import RESTARTED, STARTED, Timeline
+from efw_ros.core.errors import InputError
+from efw_ros.core.measured import GAP_RESTARTED, JointStateFollower
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import RESTARTED, STARTED, Timeline
 
 OMEGA = np.array([16.1, 30.0, 50.0, 120.0, 640.0])
 ZETA = np.array([0.07, 0.0, 1.0, 2.0, 0.07])
@@ -47,7 +47,7 @@ def integrate_modes(t_ns, g, gd, t_eval_ns):
         a, b = t_ns[k], t_ns[k + 1]
         sel = (t_eval_ns >= a) & (t_eval_ns < b)
         tt = np.union1d((t_eval_ns[sel] - a) * 1e-9, [(b - a) * 1e-9])
-        sol = solve_ivp(lambda s, z: rhs((a - t_ns[0]) * 1e-9 + s, z), (0.0, (b - a) * 1e-9), x / scale, method="DOP853",
+        sol = solve_ivp(lambda s, z, a=a: rhs((a - t_ns[0]) * 1e-9 + s, z), (0.0, (b - a) * 1e-9), x / scale, method="DOP853",
                         rtol=1e-12, atol=1e-14, t_eval=tt)
         y = sol.y * scale[:, None]
         out[:, sel] = y[:, :-1] if tt.size > sel.sum() else y
@@ -193,8 +193,9 @@ def test_bad_construction(kwargs, field):
 def paper_wing():
     """The paper's wing (config/rrs_wing.yaml, FE, 10 modes) with ζ_r = 0.07, and the exact
     segment-driven response of the paper's scenario (Table 3)."""
-    from efw_ros.fem import solve_modes
-    from efw_ros.wing_config import installed_config, load_wing_config
+    from efw_ros.core.fem import solve_modes
+    from efw_ros.core.resources import installed_config
+    from efw_ros.core.wing_config import load_wing_config
     model = solve_modes(load_wing_config(installed_config("rrs_wing.yaml")), n_modes=10).with_damping(0.07)
     tl = Timeline.from_model(model, Servo(0.5, 6.0), initial_command=FlapCommand.sine(math.radians(30), 1.0))
     tl.command(4_200_000_000, FlapCommand.hold(math.radians(5)))

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-
-from efw_ros.errors import InputError
-from efw_ros.point_force import PointForceResponse
-from efw_ros.servo import FlapCommand
 from test_response import check, reference, rel_err
+
+from efw_ros.core.errors import InputError
+from efw_ros.core.point_force import PointForceResponse
+from efw_ros.core.servo import FlapCommand
 
 OMEGA = 2 * math.pi * np.array([2.56, 6.81])
 

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
-
-from efw_ros.response import SegmentResponse, WingModes
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.timeline import Timeline
 from test_response import rel_err
+
+from efw_ros.core.response import SegmentResponse, WingModes
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import Timeline
 
 PAPER_F = np.array([2.56, 6.81, 16.57, 27.11, 44.33, 57.50, 59.24, 68.65, 71.97, 102.52])
 PAPER_GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064, 0.0000, 0.0007, 0.0027, -0.0011, -0.0032])
@@ -172,7 +172,7 @@ def test_continued_polynomial_is_the_same_input_and_the_same_response():
 
 
 def test_polynomial_command_validation_and_values():
-    from efw_ros.errors import InputError
+    from efw_ros.core.errors import InputError
     c = FlapCommand.polynomial([1.0, 2.0, 3.0, 0.0])
     assert c.degree == 2 and c == FlapCommand(offset=1.0, coefficients=(2.0, 3.0)) and not c.is_constant
     assert c.angle(2.0) == 17.0 and c.rate(2.0) == 14.0 and c.acceleration(2.0) == 6.0

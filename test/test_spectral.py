@@ -1,4 +1,4 @@
-"""The basis functions of the closed form (efw_ros.spectral) against mpmath at 40 digits: φ_k(z),
+"""The basis functions of the closed form (efw_ros.core.spectral) against mpmath at 40 digits: φ_k(z),
 their divided differences φ_k[x, y] (x ≈ y, every branch), τ·exp[aτ, dτ]; and a plan's free
 response and input response against scipy's expm of the same block-triangular system."""
 import math
@@ -9,9 +9,9 @@ import pytest
 import scipy.linalg
 
 from efw_ros import spectral
-from efw_ros.closed_form import ClosedForm, input_response
-from efw_ros.phi_functions import exp_dd, exp_dd_one, phi_dd_table, phi_table
-from efw_ros.spectral import Plan
+from efw_ros.core.closed_form import ClosedForm, input_response
+from efw_ros.core.phi_functions import exp_dd, exp_dd_one, phi_dd_table, phi_table
+from efw_ros.core.spectral import Plan
 
 mp.mp.dps = 40
 

@@ -9,10 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly, CubicHermiteSpline
 
-from efw_ros.errors import InputError
-from efw_ros.servo import FlapCommand, Servo
-from efw_ros.timeline import Timeline
-from efw_ros.trajectory import trajectory_pieces
+from efw_ros.core.errors import InputError
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import Timeline
+from efw_ros.core.trajectory import trajectory_pieces
 
 T = np.array([0.02, 0.045, 0.06, 0.1, 0.13])
 P = np.array([0.1, 0.3, 0.25, -0.2, 0.0])

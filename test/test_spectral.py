@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from efw_ros import spectral
+from efw_ros.core import spectral
 from efw_ros.core.closed_form import ClosedForm, input_response
 from efw_ros.core.phi_functions import exp_dd, exp_dd_one, phi_dd_table, phi_table
 from efw_ros.core.spectral import Plan

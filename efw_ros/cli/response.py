@@ -63,10 +63,10 @@ def run(args) -> int:
         out.write(",".join(header) + "\n")
         for i0 in range(0, n_t, 100_000):               # blocks: bounded memory for long runs
             t_ns = np.arange(i0, min(n_t, i0 + 100_000), dtype=np.int64) * dt_ns
-            y, _ = timeline.evaluate(t_ns)
-            mh = loads.moment(y[2], y[3:3 + n], y[3 + n:3 + 2 * n])
-            np.savetxt(out, np.column_stack([t_ns * 1e-9, y[:3 + n].T, mh, hinge_power(mh, y[1])]),
-                       delimiter=",", fmt=fmt)
+            st = timeline.state(t_ns)
+            mh = loads.moment(st.gamma_ddot, st.eta, st.eta_dot)
+            np.savetxt(out, np.column_stack([t_ns * 1e-9, st.gamma, st.gamma_dot, st.gamma_ddot, st.eta.T, mh,
+                                             hinge_power(mh, st.gamma_dot)]), delimiter=",", fmt=fmt)
     finally:
         if out is not sys.stdout:
             out.close()

@@ -1,4 +1,4 @@
-"""The hinge loads on the paper's wing and scenario: the figures of docs/dynamics.md §9.
+"""The hinge loads on the paper's wing and scenario: the figures of docs/dynamics.md §12.
 
 1. The modal hinge wrench (10 modes, closed form) against the full-order FE transient
    (efw_ros.core.hinge_verification): the paper's mesh with Rayleigh damping and undamped, the 10 x 6

@@ -1,4 +1,4 @@
-"""Hinge loads (efw_ros.core.hinge, docs/dynamics.md §9): the modal constants against analytic masses and
+"""Hinge loads (efw_ros.core.hinge, docs/dynamics.md §12): the modal constants against analytic masses and
 CalculiX, the wrench against the momentum rate of the published point cloud and against the
 full-order FE transient, the rigid limit, the steady-sine sizing against long DOP853 transients,
 and the time-series numbers."""

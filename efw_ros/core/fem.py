@@ -24,7 +24,7 @@ with a Rayleigh–Ritz clean-up; either way ΦᵀMΦ = I to round-off. Sign rule
 value is positive. Γ_r = φ_rᵀ M r (Eq. 16) with r the rigid rotation about the root axis
 (w = y, w_y = 1, restricted to the free DOF), so that Σ_all r Γ_r² = rᵀ M r = I_xx exactly.
 The hinge-load constants (``hinge_constants``: ∫y dm, ∫xy dm, ∫φ_r dm, φ_rᵀMs) use the rigid
-fields on all DOF (``rigid_fields``), as the whole wing rotates (docs/dynamics.md §9).
+fields on all DOF (``rigid_fields``), as the whole wing rotates (docs/dynamics.md §12).
 """
 from __future__ import annotations
 
@@ -290,7 +290,7 @@ def compute_modes(fe: FEModel, n_modes: int, field: str = "n_modes"):
 
 
 def hinge_constants(fe: FEModel, phi: np.ndarray) -> dict:
-    """The hinge-load constants of ``ModalModel`` (docs/dynamics.md §9) from the consistent mass
+    """The hinge-load constants of ``ModalModel`` (docs/dynamics.md §12) from the consistent mass
     matrix on all DOF (the whole wing, clamped DOF included, moves with the rigid rotation):
     static_moment S_y = eᵀMr = ∫y dm, product_xy P_xy = −sᵀMr = ∫xy dm, and per mode
     (``phi``: free-DOF modes) participation_z p_r = φ_rᵀMe = ∫φ_r dm and participation_ry

@@ -1,6 +1,6 @@
 """Hinge loads: the wrench the hinge (the servo) applies ON the wing, and the servo-sizing numbers.
 
-The same linear model as the modes (docs/dynamics.md §9 has the derivation): the wing turns
+The same linear model as the modes (docs/dynamics.md §12 has the derivation): the wing turns
 rigidly by γ about the hinge (x) axis and bends by w = Σ η_r φ_r along its body z; no gravity,
 no aerodynamics. The hinge load is the rate of the wing's linear and angular momentum about the
 hinge point, exact in the rigid motion and to first order in the elastic coordinates. With η̈_r

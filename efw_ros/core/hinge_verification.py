@@ -1,5 +1,5 @@
 """The hinge loads of the modal model (``efw_ros.hinge``) against the full-order finite-element
-model under the same prescribed flapping rotation γ(t) (docs/dynamics.md §9).
+model under the same prescribed flapping rotation γ(t) (docs/dynamics.md §12).
 
 Full order, independent of the modal closed form at every step:
 

@@ -30,7 +30,7 @@ k = j·(n_chord+1) + i (i along the chord from the leading edge, j along the spa
     participation_z  (n,)     optional: p_r = φ_rᵀ M e, e the rigid translation w = 1 (= ∫φ_r dm)
     participation_ry (n,)     optional: c_r = φ_rᵀ M s, s the rigid rotation about +y (w = −x, twist 1)
 
-The last four are the hinge-load constants (``efw_ros.hinge``, docs/dynamics.md §9): for FEM
+The last four are the hinge-load constants (``efw_ros.core.hinge``, docs/dynamics.md §12): for FEM
 models from the consistent mass matrix on all DOF (``fem.hinge_constants``), for CalculiX models
 from its participation factors (Z-COMPONENT, Y-ROTATION) and EMAS output, absent for tables.
 Files written before they existed load with them missing (None / nan); the hinge loads that need

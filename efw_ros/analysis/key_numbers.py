@@ -84,7 +84,7 @@ class HingeSeries:
 
 
 def hinge_series(timeline, model, t_ref_ns: int, t_end_ns: int, step_ns: int = HINGE_STEP_NS) -> HingeSeries:
-    """The hinge moment M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §9) of the replayed ``timeline``
+    """The hinge moment M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §12) of the replayed ``timeline``
     every ``step_ns`` from ``t_ref_ns`` to ``t_end_ns`` (the closed form, not the recorded samples:
     the peaks do not depend on the publication rate). InputError if the model has no I_xx."""
     loads = HingeLoads.from_model(model)

@@ -121,7 +121,7 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
     if a.hinge is not None:
         h = a.hinge
         lines += ["", "## Servo sizing: the hinge moment", "",
-                  f"M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §9), the moment the servo applies on the wing in the "
+                  f"M_h = I_xx γ̈ − Σ Γ_r η̈_r (docs/dynamics.md §12), the moment the servo applies on the wing in the "
                   f"sense of positive γ, from the closed form replayed from the recorded segments every "
                   f"{HINGE_STEP_NS * 1e-6:g} ms over t = 0 … {a.hinge_span_s:.3f} s; the rigid wing: I_xx γ̈ "
                   f"(I_xx = {model.inertia_hinge:.6g} kg·m²). Figure: `hinge_moment.png`.", "",

@@ -7,7 +7,7 @@ Levels are DiagnosticStatus's: OK 0, WARN 1, ERROR 2.
 
 The linear model's validity, over the last period (thresholds ``ValidityLimits``):
 - γ̇²/ω₁²: the modal equation (Eq. 15) drops the centrifugal term −γ̇² w of the bending
-  acceleration (docs/dynamics.md §9.2). Projected on mode r it is −γ̇² η_r, a stiffness
+  acceleration (docs/dynamics.md §12.2). Projected on mode r it is −γ̇² η_r, a stiffness
   ω_r² − γ̇² instead of ω_r², so the relative error of the quasi-static response is γ̇²/ω_r²,
   largest for mode 1. WARN at 5 %: the paper's scenario (30°, 1 Hz) peaks at 3.8 % and passes;
   a flapping 15 % faster in γ̇ warns.

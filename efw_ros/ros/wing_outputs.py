@@ -139,7 +139,7 @@ class WingOutputs:
         elif log is not None:
             missing = sorted(set(COMPONENTS) - set(loads.available))
             log(f"{topics.HINGE_WRENCH} not published: the modal model lacks the constants of {missing} "
-                "(docs/dynamics.md §9.3)")
+                "(docs/dynamics.md §12.3)")
         if mesh_every > 0 and elements is not None:
             outs.append(MeshOutput(node, frame_id, SurfaceMesh(elements, side, color_range), period_ns, mesh_every,
                                    mesh_qos))

@@ -27,3 +27,14 @@ def root() -> Path:
 @pytest.fixture(scope="session")
 def config_dir() -> Path:
     return ROOT / "config"
+
+
+# hypothesis profiles (test/test_fuzz_*.py): "efw" by default (each property < ~30 s on a busy
+# machine), "efw_long" (HYPOTHESIS_PROFILE=efw_long, or bench/fuzz_long.py) for longer runs
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+settings.register_profile("efw", max_examples=60, deadline=None, print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.register_profile("efw_long", max_examples=2000, deadline=None, print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "efw"))

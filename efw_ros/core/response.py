@@ -120,11 +120,23 @@ class WingModes:
     def segment(self, servo: Servo, command: FlapCommand, gamma0: float = 0.0, gamma_dot0: float = 0.0,
                 eta0=None, eta_dot0=None) -> "SegmentResponse":
         """The exact response to ``command`` from the initial state (γ0, γ̇0, η0, η̇0) at τ = 0
-        (η0, η̇0 default to rest). Bad input raises InputError naming the argument."""
+        (η0, η̇0 default to rest). Bad input raises InputError naming the argument, finite values
+        whose response is not (a sine at 1e300 Hz, ω_c = 1e300, a hold at 1e308) included."""
         self_ = SegmentResponse.__new__(SegmentResponse)
-        self_._build(self, require_servo("servo", servo), require_command("command", command),
-                     require_finite("gamma0", gamma0), require_finite("gamma_dot0", gamma_dot0),
-                     self._state("eta0", eta0), self._state("eta_dot0", eta_dot0))
+        args = (self, require_servo("servo", servo), require_command("command", command),
+                require_finite("gamma0", gamma0), require_finite("gamma_dot0", gamma_dot0),
+                self._state("eta0", eta0), self._state("eta_dot0", eta_dot0))
+        try:
+            with np.errstate(all="ignore"):
+                self_._build(*args)
+                finite = np.isfinite(self_._y0).all() and np.isfinite(self_.evaluate_one(1e-6)).all()
+        except InputError:
+            raise
+        except (ValueError, ArithmeticError) as exc:   # the plan's eigen-decomposition of overflowed values
+            raise InputError("command", f"{command} with {servo} has no finite response ({exc})") from None
+        if not finite:
+            raise InputError("command", f"{command} with {servo} from γ0={gamma0}, γ̇0={gamma_dot0} has no finite "
+                                        "response (values out of range)")
         return self_
 
 
@@ -181,7 +193,9 @@ class SegmentResponse(ClosedForm):
                 g = complex(-1j * a * complex(math.cos(cmd.phase), math.sin(cmd.phase)) * wc2
                             / complex(wc2 - W * W, 2.0 * servo.zeta_c * servo.omega_c * W))
                 gdd = -W * W * g
-                eta_hat = (gdd * modes.gim) / (modes._om2 - W * W + (1j * W) * modes._tzw)
+                # (a mode with Γ_r = 0 is not forced: η̂_r = 0, also where its undamped pole is iΩ)
+                eta_hat = np.divide(gdd * modes.gim, modes._om2 - W * W + (1j * W) * modes._tzw,
+                                    out=np.zeros(n, dtype=complex), where=modes.gim != 0.0)
                 P = np.concatenate(((g, 1j * W * g, gdd), eta_hat, (1j * W) * eta_hat))
                 x[0] -= g.real
                 x[1] -= (1j * W * g).real

@@ -233,6 +233,7 @@ NOT_AT_REST = "not_at_rest"          # ... and the servo was not at rest there: 
 TRUNCATED = "truncated"              # older than the newest (clock went back): history cut there
 RESTARTED = "restarted"              # older than the kept history: new timeline, modes at rest
 RESYNCHRONISED = "resynchronised"    # γ0, γ̇0 differ from the follower's: taken from the segment
+NEW_SERVO = "new_servo"              # from another source (a restarted servo): new timeline, modes at rest
 
 
 def starts_at_rest(seg) -> bool:
@@ -250,13 +251,22 @@ class SegmentFollower:
     the segment carries (equal to the follower's own to rounding, unless a segment was missed:
     then it re-synchronises γ, γ̇). A segment older than the newest one (the servo's clock went
     back) truncates the history there first; one older than the kept history starts afresh with
-    the modes at rest. ``follow`` returns the events (the constants above) for the caller to log."""
+    the modes at rest. ``follow`` returns the events (the constants above) for the caller to log.
+
+    ``source`` (optional, any comparable value) identifies the publisher: a segment from a source
+    other than the last one's (a restarted servo, whose history begins afresh with its initial
+    hold) starts a new timeline from it with the modes at rest, NEW_SERVO, counted in
+    ``new_servos``: the wing then equals a wing started with the new servo. Without a source
+    (the bag analysis) segments are only chained. A bad segment raises InputError and leaves the
+    follower unchanged."""
 
     def __init__(self, omega, zeta, gim, max_segments: Optional[int] = None):
         self.omega, self.zeta, self.gim = omega, zeta, gim
         self.max_segments = max_segments
         self.timeline: Optional[Timeline] = None
         self.resynchronised = 0
+        self.new_servos = 0
+        self.source = None
 
     @classmethod
     def from_model(cls, model, max_segments: Optional[int] = None) -> "SegmentFollower":
@@ -268,22 +278,38 @@ class SegmentFollower:
                                  gamma_dot0=gamma_dot0, initial_command=command, max_segments=self.max_segments)
         return self.timeline
 
-    def follow(self, seg) -> tuple:
+    def follow(self, seg, source=None) -> tuple:
+        t0 = require_ns("t0_ns", seg.t0_ns)
+        require_command("command", seg.command)
+        require_servo("servo", seg.servo)
+        g0, gd0 = require_finite("gamma0", seg.gamma0), require_finite("gamma_dot0", seg.gamma_dot0)
         tl = self.timeline
-        if tl is None:
-            self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
+        new_source = source is not None and self.source is not None and source != self.source
+        if tl is None or new_source:
+            self.restart(t0, seg.servo, seg.command, g0, gd0)
+            self.source = source
+            if new_source:
+                self.new_servos += 1
+                return (NEW_SERVO,)
             return (STARTED,) if starts_at_rest(seg) else (STARTED, NOT_AT_REST)
+        self.source = source if source is not None else self.source
+        if t0 < tl.start_ns:
+            self.restart(t0, seg.servo, seg.command, g0, gd0)
+            return (RESTARTED,)
+        kept = tl._segments[:], tl._starts[:]
         events = ()
-        if seg.t0_ns < tl.last.t0_ns:
-            if seg.t0_ns < tl.start_ns:
-                self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
-                return (RESTARTED,)
-            tl.truncate(seg.t0_ns)
-            events = (TRUNCATED,)
-        st = tl.state(seg.t0_ns)
-        if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
-                and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
+        try:
+            if t0 < tl.last.t0_ns:
+                tl.truncate(t0)
+                events = (TRUNCATED,)
+            st = tl.state(t0)
+            resync = not (abs(float(st.gamma) - g0) <= GAMMA_TOL * (1.0 + abs(g0))
+                          and abs(float(st.gamma_dot) - gd0) <= GAMMA_DOT_TOL * (1.0 + abs(gd0)))
+            tl.command(t0, seg.command, seg.servo, gamma0=g0, gamma_dot0=gd0)
+        except InputError:
+            tl._segments[:], tl._starts[:] = kept        # unchanged (a truncation undone)
+            raise
+        if resync:
             self.resynchronised += 1
             events += (RESYNCHRONISED,)
-        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
         return events

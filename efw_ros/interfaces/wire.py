@@ -40,6 +40,9 @@ POINT_FIELD_NAMES = ("x", "y", "z", "w")
 POINT_OFFSETS = (0, 4, 8, 12)
 POINT_STEP = 16
 
+#: the latest time a segment may start [ns]: the nodes' time arithmetic is int64
+MAX_NS = 2 ** 63 - 1
+
 
 # -- time --------------------------------------------------------------------------------------
 def stamp_ns(stamp) -> int:
@@ -83,8 +86,9 @@ def segment_from_values(values: Sequence[float]) -> ServoSegment:
         if not math.isfinite(x):
             raise InputError(f"{SEGMENT}.{name}", f"must be finite, got {x}")
     sec, nsec = v[0], v[1]
-    if sec < 0 or sec != int(sec) or not 0 <= nsec < NS_PER_S or nsec != int(nsec):
-        raise InputError(f"{SEGMENT}.t0", f"t0_sec={sec}, t0_nanosec={nsec} is not a valid time")
+    if (sec < 0 or sec != int(sec) or not 0 <= nsec < NS_PER_S or nsec != int(nsec)
+            or int(sec) * NS_PER_S + int(nsec) > MAX_NS):
+        raise InputError(f"{SEGMENT}.t0", f"t0_sec={sec}, t0_nanosec={nsec} is not a valid time (0 to {MAX_NS} ns)")
     return ServoSegment(t0_ns=int(sec) * NS_PER_S + int(nsec),
                         command=FlapCommand(offset=v[2], amplitude=v[3], frequency_hz=v[4], phase=v[5]),
                         servo=Servo(zeta_c=v[6], omega_c=v[7]), gamma0=v[8], gamma_dot0=v[9])

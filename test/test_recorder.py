@@ -98,8 +98,7 @@ def test_interrupted_recording_leaves_a_readable_bag(tmp_path, sig):
         pub = h.publisher("joint_states", JointState, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         assert h.wait_for_subscribers(pub, 1, 20)
         k = 0
-        t_end = time.monotonic() + 1.0
-        while time.monotonic() < t_end:
+        for _ in range(200):                  # a count, not 1 s of wall time: a busy CPU slows the loop
             pub.publish(JointState(name=["flap"], position=[0.001 * k], velocity=[float(k)]))
             k += 1
             time.sleep(0.005)

@@ -111,7 +111,8 @@ def _ms(ns: float) -> str:
 
 class WingHealth:
     """wing_node's counts: ``sample`` per published sample, ``unpublished`` per sample that could
-    not be, ``segment`` per chained segment; ``report()`` closes the period."""
+    not be, ``segment`` per chained segment, ``new_servo`` per servo restart followed,
+    ``rejected_segment`` per segment not chained; ``report()`` closes the period."""
 
     def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS):
         self.period_ns = int(period_ns)
@@ -120,6 +121,7 @@ class WingHealth:
         self.limits = limits
         self.started = False
         self.total_segments = self.total_resynchronised = self.total_samples = self.total_unpublished = 0
+        self.total_new_servos = self.total_rejected_segments = 0
         self._reset()
 
     def _reset(self):
@@ -150,6 +152,14 @@ class WingHealth:
             self.resynchronised += 1
             self.total_resynchronised += 1
 
+    def new_servo(self) -> None:
+        """A segment from a new servo (restarted): the timeline restarted from it."""
+        self.total_new_servos += 1
+
+    def rejected_segment(self) -> None:
+        """A segment that could not be chained (malformed, or no finite response)."""
+        self.total_rejected_segments += 1
+
     def report(self) -> Report:
         centrifugal = self.peak_gamma_dot_sq / self.omega_1_sq
         deflection = self.peak_abs_w / self.span
@@ -163,6 +173,8 @@ class WingHealth:
         values = (
             ("segments chained", str(self.total_segments)),
             ("segments re-synchronised", str(self.total_resynchronised)),
+            ("servo restarts followed", str(self.total_new_servos)),
+            ("segments rejected", str(self.total_rejected_segments)),
             ("samples published (last period)", str(self.samples)),
             ("samples late (last period)", str(self.late)),
             ("samples not published (last period)", str(self.unpublished_samples)),

@@ -24,7 +24,7 @@ from ..core.errors import InputError
 from ..core.kinematics import require_side
 from ..core.model_sources import wing_modal_model
 from ..core.surface import default_color_range, quad_elements, wing_span
-from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from ..core.timeline import NEW_SERVO, NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
 from ..interfaces import topics
 from ..interfaces.health import WingHealth
 from ..interfaces.wire import FLAP_JOINT, decode_segment
@@ -83,7 +83,8 @@ class WingNode(Node):
         model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"], p["cache_dir"])
         self._follower = SegmentFollower.from_model(model, max_segments=HISTORY)
         self._last_ns = -1  # newest evaluation time
-        self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
+        self._pending = deque()  # (decoded segment, servo id) not yet in the timeline (chained at the next tick)
+        self._servo_id, self._last_seq = 0, None  # a restarted servo's publication sequence numbers start afresh
         self._published = False
 
         log = self.get_logger()
@@ -123,23 +124,43 @@ class WingNode(Node):
         """Segments whose servo state disagreed with the wing's (one was missed)."""
         return self._follower.resynchronised
 
-    def _on_segment(self, msg):
+    def _on_segment(self, msg, info):
         try:
-            self._pending.append(decode_segment(msg))
+            seg = decode_segment(msg)
         except InputError as exc:
-            self.get_logger().warning(f"ignored a malformed segment: {exc}")
+            self._health.rejected_segment()
+            self.get_logger().warning(f"ignored a malformed segment: {exc}", throttle_duration_sec=1.0)
+            return
+        # one servo's writer numbers its samples 1, 2, ...: a number not above the last one is a new
+        # writer, i.e. a restarted servo (rclpy's message info has no publisher GID)
+        seq = info.get("publication_sequence_number")
+        if seq is not None:
+            if self._last_seq is not None and seq <= self._last_seq:
+                self._servo_id += 1
+            self._last_seq = seq
+        self._pending.append((seg, self._servo_id))
 
     def _apply_pending(self):
         """Chain every segment received since the last tick, in order, exactly."""
         while self._pending:
-            self._apply(self._pending.popleft())
+            self._apply(*self._pending.popleft())
 
-    def _apply(self, seg):
+    def _apply(self, seg, servo_id=None):
         """Chain ``seg`` into the one Timeline (``timeline.SegmentFollower``) and log what that took."""
         log = self.get_logger()
         tl = self._follower.timeline
-        events = self._follower.follow(seg)
+        try:
+            events = self._follower.follow(seg, servo_id)
+        except InputError as exc:    # finite fields without a finite response: the timeline is unchanged
+            self._health.rejected_segment()
+            log.warning(f"ignored segment t0={seg.t0_ns} ns: {exc}", throttle_duration_sec=1.0)
+            return
         self._health.segment(RESYNCHRONISED in events)
+        if NEW_SERVO in events:
+            self._health.new_servo()
+            log.warning(f"segment t0={seg.t0_ns} ns is from a new servo (restarted: its publication sequence "
+                        f"restarted): following it from its first segment with the modes at rest "
+                        f"({self._follower.new_servos} so far)")
         if NOT_AT_REST in events:
             log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
                         "is unknown, starting the modes at rest")

@@ -83,7 +83,7 @@ class WingNode(Node):
         model = wing_modal_model(p["wing_config"], p["modes_file"], p["n_modes"], p["modal_damping"], p["cache_dir"])
         self._follower = SegmentFollower.from_model(model, max_segments=HISTORY)
         self._last_ns = -1  # newest evaluation time
-        self._pending = deque()  # (decoded segment, servo id) not yet in the timeline (chained at the next tick)
+        self._pending = deque()  # (decoded segment, its publication sequence number) not yet chained (next tick)
         self._servo_id, self._last_seq = 0, None  # a restarted servo's publication sequence numbers start afresh
         self._published = False
 
@@ -131,30 +131,27 @@ class WingNode(Node):
             self._health.rejected_segment()
             self.get_logger().warning(f"ignored a malformed segment: {exc}", throttle_duration_sec=1.0)
             return
-        # one servo's writer numbers its samples 1, 2, ...: a number not above the last one is a new
-        # writer, i.e. a restarted servo (rclpy's message info has no publisher GID)
-        seq = info.get("publication_sequence_number")
-        if seq is not None:
-            if self._last_seq is not None and seq <= self._last_seq:
-                self._servo_id += 1
-            self._last_seq = seq
-        self._pending.append((seg, self._servo_id))
+        self._pending.append((seg, info.get("publication_sequence_number")))
 
     def _apply_pending(self):
         """Chain every segment received since the last tick, in order, exactly."""
         while self._pending:
             self._apply(*self._pending.popleft())
 
-    def _apply(self, seg, servo_id=None):
-        """Chain ``seg`` into the one Timeline (``timeline.SegmentFollower``) and log what that took."""
+    def _apply(self, seg, seq=None):
+        """Chain ``seg`` into the one Timeline (``timeline.SegmentFollower``) and log what that took.
+        One servo's writer numbers its samples 1, 2, ...: a publication sequence number ``seq`` not
+        above the last chained one's is a new writer, a restarted servo (rclpy gives no publisher GID)."""
         log = self.get_logger()
         tl = self._follower.timeline
+        servo_id = self._servo_id + (seq is not None and self._last_seq is not None and seq <= self._last_seq)
         try:
             events = self._follower.follow(seg, servo_id)
         except InputError as exc:    # finite fields without a finite response: the timeline is unchanged
             self._health.rejected_segment()
             log.warning(f"ignored segment t0={seg.t0_ns} ns: {exc}", throttle_duration_sec=1.0)
             return
+        self._servo_id, self._last_seq = servo_id, (seq if seq is not None else self._last_seq)
         self._health.segment(RESYNCHRONISED in events)
         if NEW_SERVO in events:
             self._health.new_servo()

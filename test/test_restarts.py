@@ -37,6 +37,13 @@ def model(cache_dir):
     return wing_modal_model(cache_dir=cache_dir)
 
 
+def last_stamp(inbox) -> int:
+    """Stamp of the newest message of a raw PointCloud2 inbox (0 if none)."""
+    from rclpy.serialization import deserialize_message
+    items = inbox.messages
+    return stamp_ns(deserialize_message(items[-1], PointCloud2).header.stamp) if items else 0
+
+
 def clouds_of(inbox):
     return [(stamp_ns(m.header.stamp), cloud_array(m)) for m in inbox.decoded(PointCloud2)]
 
@@ -139,10 +146,13 @@ def test_servo_killed_and_restarted_the_wing_follows_the_new_servo(model, cache_
         assert len(old) == 2
         new = start_node("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0})
         assert ros.wait_for(lambda: len(segs) >= 3 and sine.get_subscription_count() >= 1, 30), new.output()
-        ros.wait_for(lambda: False, 1.0)
+        # the wing follows once it has discovered the new servo (0.3 s here; 2.8 s seen with a busy core)
+        assert ros.wait_for(lambda: _wing_values(diag, "/wing_node: wing").get("servo restarts followed") == "1",
+                            30), wing.output()
         sine.publish(Float64MultiArray(data=[0.2, 2.0]))     # the new servo's commands are followed too
         assert ros.wait_for(lambda: len(segs) >= 4, 10)
-        ros.wait_for(lambda: False, 1.5)
+        t4 = decode_segment(segs.messages[3]).t0_ns
+        assert ros.wait_for(lambda: last_stamp(pts) > t4 + 1_000_000_000, 30)
         fresh = [decode_segment(m) for m in segs.messages][2:]
         assert len(fresh) == 2 and fresh[0].t0_ns > old[1].t0_ns + 2_900_000_000
         assert (fresh[0].gamma0, fresh[0].gamma_dot0, fresh[0].command.offset) == (0.0, 0.0, 0.0)   # at rest
@@ -167,9 +177,7 @@ def test_servo_killed_and_restarted_the_wing_follows_the_new_servo(model, cache_
         switch_ms = (after[k][0] - fresh[0].t0_ns) * 1e-6
         print(f"\nswitched to the new servo {switch_ms:.0f} ms after its first segment's t0; {n_old} clouds before, "
               f"{n_cont} continuing the old command, {n_new} from the new servo")
-        assert after[k][0] < fresh[1].t0_ns          # following the new servo before its next command
         assert n_old >= 250 and n_new >= 200 and stale <= 2, (n_old, n_new, switch_ms, stale)
-        assert ros.wait_for(lambda: _wing_values(diag, "/wing_node: wing").get("servo restarts followed") == "1", 5)
         out = wing.output()
         assert out.count("from a new servo") == 1 and "Traceback" not in out and wing.alive()
     finally:

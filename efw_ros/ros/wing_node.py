@@ -28,6 +28,7 @@ from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, S
 from ..interfaces import topics
 from ..interfaces.health import WingHealth
 from ..interfaces.wire import FLAP_JOINT, decode_segment
+from .intake import take_pending
 from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, sample_grid
@@ -37,6 +38,10 @@ from .wing_outputs import WingOutputs
 
 NODE_NAME = "wing_node"
 SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
+#: before its first publication the node waits until no segment has arrived for this long: a late
+#: joiner receives the servo's transient-local history (up to SEGMENT_HISTORY segments) as a burst,
+#: and a cloud published in the middle of it would show a command that the history already replaced
+STARTUP_QUIET_NS = 50_000_000
 
 
 class WingNode(Node):
@@ -85,6 +90,7 @@ class WingNode(Node):
         self._last_ns = -1  # newest evaluation time
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
+        self._quiet_from_ns = 0  # before the first publication: no segment arrived since (node clock)
 
         log = self.get_logger()
         # the grid is anchored just before its timer starts (the timer's phase); the outputs are
@@ -108,8 +114,8 @@ class WingNode(Node):
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
         self._hardware_id = p["joint_name"]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
-        self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
-                                 segment_subscription_qos(SEGMENT_QUEUE))
+        self._segment_sub = self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
+                                                     segment_subscription_qos(SEGMENT_QUEUE))
         self.create_timer(1.0, self._publish_diagnostics)
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
                 else "no wing/mesh")
@@ -124,10 +130,15 @@ class WingNode(Node):
         return self._follower.resynchronised
 
     def _on_segment(self, msg):
-        try:
-            self._pending.append(decode_segment(msg))
-        except InputError as exc:
-            self.get_logger().warning(f"ignored a malformed segment: {exc}")
+        """Decode ``msg`` and every segment waiting behind it (``take_pending``): a burst is
+        chained by one tick, never split by it."""
+        for m in (msg, *take_pending(self._segment_sub)):
+            try:
+                self._pending.append(decode_segment(m))
+            except InputError as exc:
+                self.get_logger().warning(f"ignored a malformed segment: {exc}")
+        if not self._published:
+            self._quiet_from_ns = int(self.get_clock().now().nanoseconds) + STARTUP_QUIET_NS
 
     def _apply_pending(self):
         """Chain every segment received since the last tick, in order, exactly."""
@@ -174,6 +185,8 @@ class WingNode(Node):
         if self._follower.timeline is None:
             return
         now = int(self.get_clock().now().nanoseconds)
+        if not self._published and 0 < self._quiet_from_ns - now <= STARTUP_QUIET_NS:
+            return  # the first segments may still be arriving (a late joiner's history)
         if now < self._last_ns:
             self._jump_back(now)
         self._last_ns = now

@@ -19,6 +19,13 @@ LOAD_S = 10.0
 COMMAND_HZ = 1000.0
 
 
+def newest_stamp(inbox) -> int:
+    """Stamp [ns] of the newest message of a raw inbox of stamped messages (0 if none)."""
+    from rclpy.serialization import deserialize_message
+    items = inbox.messages
+    return stamp_ns(deserialize_message(items[-1], JointState).header.stamp) if items else 0
+
+
 def rate_from_stamps(msgs, t_from, t_to):
     """(rate [Hz] from the stamps in [t_from, t_to], the stamp gaps [ms] with their counts)."""
     t = np.array(sorted(stamp_ns(m.header.stamp) for m in msgs), dtype=np.int64)
@@ -91,7 +98,9 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
             if len(segs) != count:
                 count, quiet_since = len(segs), time.monotonic()
         quiet_ns = ros.node.get_clock().now().nanoseconds
-        time.sleep(1.0)                   # the wing may be working through its queue of segments too
+        # the wing may be working through its queue of segments too (seconds with a busy core): wait
+        # for its samples stamped 1.3 s after the servo went quiet, rather than a fixed time
+        assert ros.wait_for(lambda: newest_stamp(modal) > quiet_ns + 1_300_000_000, 60), wing.output()
         all_segs = [decode_segment(m) for m in segs.decoded(Float64MultiArray)]
         last = all_segs[-1]
         n_segs = len(all_segs)
@@ -104,11 +113,10 @@ def test_commands_at_1khz_keep_rates_and_memory(tmp_path):
         np.testing.assert_allclose([m.position[0] for m in late], tl.state(t).gamma, rtol=0, atol=1e-9)
         model = wing_modal_model(cache_dir=str(tmp_path))
         full = reference_timeline(all_segs, model, max_segments=1000)   # seconds: new frequencies need new plans
-        # the wing's last messages (it may have lagged behind the servo's burst; by now it has caught up)
-        time.sleep(0.5)
-        fin = [m for m in modal.decoded(JointState)][-30:]
+        # the wing's messages from 1 s after the servo went quiet (it has caught up with the burst)
+        fin = [m for m in modal.decoded(JointState) if stamp_ns(m.header.stamp) > quiet_ns + 1_000_000_000][-30:]
         tm = np.array([stamp_ns(m.header.stamp) for m in fin], dtype=np.int64)
-        assert tm[0] > quiet_ns + 1_000_000_000, (tm[0] - quiet_ns) * 1e-9
+        assert len(fin) == 30, len(fin)
         ref = full.state(tm)
         eta = np.array([list(m.position) for m in fin]).T
         scale = np.abs(ref.eta).max(axis=1, keepdims=True)

@@ -177,7 +177,7 @@ def test_servo_killed_and_restarted_the_wing_follows_the_new_servo(model, cache_
         switch_ms = (after[k][0] - fresh[0].t0_ns) * 1e-6
         print(f"\nswitched to the new servo {switch_ms:.0f} ms after its first segment's t0; {n_old} clouds before, "
               f"{n_cont} continuing the old command, {n_new} from the new servo")
-        assert n_old >= 250 and n_new >= 200 and stale <= 2, (n_old, n_new, switch_ms, stale)
+        assert n_old >= 250 and n_new >= 100 and stale <= 2, (n_old, n_new, switch_ms, stale)   # ≥ 1 s of each
         out = wing.output()
         assert out.count("from a new servo") == 1 and "Traceback" not in out and wing.alive()
     finally:

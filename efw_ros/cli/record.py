@@ -3,7 +3,6 @@
 efw_pair.launch.py are ``-n left_wing -n right_wing``."""
 from __future__ import annotations
 
-import signal
 import sys
 
 from ..interfaces.topics import EFW_TOPICS, namespaced
@@ -35,9 +34,7 @@ def run(args) -> int:
         topics = [namespaced(ns, t) for ns in args.namespace for t in (args.topics or EFW_TOPICS)]
     counts = record(args.out, topics, storage=args.storage, duration=args.duration,
                     ready=ready, on_first_message=first)
-    # the bag is closed: a second Ctrl-C while the counts print changes nothing
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # the bag is closed and SIGINT/SIGTERM are ignored: a further Ctrl-C changes nothing
     width = max((len(t) for t in counts), default=5)
     for topic, n in counts.items():
         print(f"  {topic:<{width}}  {n:8d} messages")

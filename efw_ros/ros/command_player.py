@@ -16,8 +16,8 @@ Parameters:
 The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's parameters: start
 servo_node with them (``efw demo`` does).
 
-SIGINT or SIGTERM stops the player at once (rclpy shuts its context down): exit status 130, no
-traceback.
+SIGINT or SIGTERM (once or several times, at any moment) stops the player within 50 ms
+(``runner.stop_requested``): exit status 130, no traceback.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
 from ..interfaces.topics import ANGLE_CMD, SINE_CMD
 from .parameters import declare
 from .qos import output_qos
-from .runner import run_node
+from .runner import run_node, stop_requested
 
 INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
 
@@ -86,11 +86,11 @@ class CommandPlayer(Node):
         if self.wait_s <= 0 or self.min_subs <= 0:
             return True
         deadline = time.monotonic() + self.wait_s
-        while time.monotonic() < deadline and self.context.ok():
+        while time.monotonic() < deadline and not stop_requested():
             if all(self.pubs[t].get_subscription_count() >= self.min_subs for t in used):
                 return True
             time.sleep(0.01)
-        if not self.context.ok():  # a signal, not a timeout
+        if stop_requested():  # a signal, not a timeout
             return False
         counts = {t: self.pubs[t].get_subscription_count() for t in used}
         self.get_logger().error(f"timed out after {self.wait_s} s waiting for {self.min_subs} "
@@ -100,11 +100,11 @@ class CommandPlayer(Node):
     def play(self) -> int:
         self.get_logger().info(f"playing {self.scenario_path}: {len(self.messages)} command(s)")
         if not self.wait_for_subscribers():
-            return INTERRUPTED if not self.context.ok() else 1
+            return INTERRUPTED if stop_requested() else 1
         t_zero = int(self.start_time * NS_PER_S) if self.start_time > 0 else self.now_ns()
         for t_ns, topic, values in self.messages:
             while True:
-                if not self.context.ok():  # a signal: rclpy shut the context down
+                if stop_requested():
                     return INTERRUPTED
                 left = t_zero + t_ns - self.now_ns()
                 if left <= 0:
@@ -114,8 +114,13 @@ class CommandPlayer(Node):
             msg.data = values[0] if topic == ANGLE_CMD else values
             self.pubs[topic].publish(msg)
             self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {values}")
+        deadline = time.monotonic() + 2.0   # the subscribers acknowledge what was sent
         for pub in self.pubs.values():
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            while not pub.wait_for_all_acked(Duration(seconds=0.05)):
+                if stop_requested():
+                    return INTERRUPTED
+                if time.monotonic() > deadline:
+                    break
         self.get_logger().info("scenario done")
         return 0
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
+from ..core.errors import InputError
+
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
     int: ParameterType.PARAMETER_INTEGER,
@@ -30,3 +32,16 @@ def declare(node, name: str, default, description: str, *, low=None, high=None,
             d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
         d.additional_constraints = f"in [{low}, {high}]"
     return node.declare_parameter(name, default, d).value
+
+
+def check_overrides(node) -> None:
+    """Raise InputError naming every parameter override of ``node`` (``-p name:=v``, a
+    ``--params-file`` block that applies to it — its own name, a ``/**`` or ``/**/name``
+    wildcard — or a constructor override) that names no declared parameter: rclpy would drop it
+    silently, e.g. a misspelt ``publish_rate:=1000``. Called once the node has declared all its
+    parameters (``run_node`` does, after construction)."""
+    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    if unknown:
+        declared = ", ".join(sorted(node._parameters))
+        raise InputError(unknown[0] if len(unknown) == 1 else ", ".join(unknown),
+                         f"no such parameter of {node.get_fully_qualified_name()} (declared: {declared})")

@@ -7,12 +7,12 @@ found in the graph (reliable only if every publisher is reliable, transient-loca
 publisher is transient-local: rosbag2's rule); before a publisher is seen, the efw_ros topics use
 their documented profiles (``servo/segment`` reliable + transient-local, the others reliable +
 volatile) and a subscription found incompatible with a later publisher is re-created. The bag is
-closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM.
+closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM (any number of
+them, at any moment: ``runner.install_stop_handlers``, the nodes' own mechanism).
 """
 from __future__ import annotations
 
 import importlib
-import signal
 import threading
 import time
 from pathlib import Path
@@ -29,6 +29,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from ..core.errors import InputError
 from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS, efw_name
+from .runner import ignore_signals, install_stop_handlers, stop_requested
 
 NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
@@ -186,15 +187,8 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
             raise InputError("topic", f"not a topic name: {t!r}")
     if duration is not None and not duration > 0:
         raise InputError("duration", f"must be > 0 seconds, got {duration}")
+    install_stop_handlers()   # signals only set the stop flag, from here until the process exits
     bag = BagWriter(out, storage)
-    stop = threading.Event()
-    previous = {}
-
-    def on_signal(signum, frame):
-        stop.set()
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        previous[s] = signal.signal(s, on_signal)
     context = rclpy.Context()
     try:
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
@@ -207,7 +201,7 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
             if ready is not None:
                 ready()
             t_end = None if duration is None else time.monotonic() + duration
-            while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
+            while not stop_requested() and (t_end is None or time.monotonic() < t_end):
                 executor.spin_once(timeout_sec=0.05)
             # take what the middleware already holds before closing
             deadline = time.monotonic() + 0.2
@@ -221,7 +215,6 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
                 rclpy.shutdown(context=context)
     finally:
         bag.close()
-        for s, h in previous.items():
-            signal.signal(s, h)
+        ignore_signals()   # shutting down: a further signal changes nothing
     return dict(bag.counts)
 

@@ -1,16 +1,72 @@
 """``run_node``: what every efw_ros executable does around its node: initialise rclpy, build the
 node, spin (or run a body), exit 0 on SIGINT/SIGTERM and 2 with one clear FATAL line on bad
-parameters or ROS arguments, and shut down cleanly."""
+parameters or ROS arguments, and shut down cleanly.
+
+Signals: ``install_stop_handlers`` replaces rclpy's signal handling (``rclpy.init`` is called with
+``SignalHandlerOptions.NO``) by one handler for SIGINT and SIGTERM that only sets a stop flag
+(``stop_requested()``). Nothing is raised from a signal, so one or several signals at any spacing,
+during start-up (node construction), spinning or shut-down (``destroy_node``), all end in the same
+orderly exit: the spin loop (or a body polling ``stop_requested``) returns within ``SPIN_PERIOD``,
+the node is destroyed and the context shut down. Then ``ignore_signals`` sets both to SIG_IGN for
+the rest of the process: Python's finalisation resets the dispositions of Python-level handlers
+to SIG_DFL, and a signal during the interpreter's (and Fast DDS's) tear-down would otherwise kill
+the process with status -2 or -15 (measured: 12 of 84 servo_node runs with a second SIGINT 50 ms
+after the first). Before ``run_node`` runs (the interpreter's start and
+the imports, ~1 s) Python's defaults apply."""
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from typing import Callable, Optional, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from ..core.errors import InputError
+from .parameters import check_overrides
+
+#: longest wait of the spin loop [s]: a signal is acted on within this time
+SPIN_PERIOD = 0.05
+
+_STOP = threading.Event()
+
+
+def _on_signal(signum, frame) -> None:
+    _STOP.set()
+
+
+def install_stop_handlers() -> None:
+    """SIGINT and SIGTERM set the stop flag and do nothing else (main thread only; idempotent)."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, _on_signal)
+
+
+def ignore_signals() -> None:
+    """SIGINT and SIGTERM ignored from now on (the process is shutting down)."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM has arrived (after ``install_stop_handlers``)."""
+    return _STOP.is_set()
+
+
+def spin_until_stopped(node, executor=None) -> None:
+    """Spin ``node`` until a signal sets the stop flag or its context is shut down."""
+    own = executor is None
+    if own:
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    try:
+        while not _STOP.is_set() and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
+    finally:
+        if own:
+            executor.shutdown(timeout_sec=0.5)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -21,13 +77,15 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
              body: Optional[Callable[[object], int]] = None, interrupted: int = 0) -> int:
     """Initialise rclpy, build the node, run it and shut down cleanly.
 
-    ``body(node) -> status`` runs the node (default: spin until SIGINT/SIGTERM, status 0).
-    Returns ``interrupted`` after a signal or an external shutdown, 2 after bad parameters or
-    ROS arguments (a malformed parameter file, a missing modes file, a value out of range),
-    logged as one FATAL line naming the parameter."""
+    ``body(node) -> status`` runs the node (default: spin until SIGINT/SIGTERM, status 0); a body
+    polls ``stop_requested()``. Returns ``interrupted`` after a signal or an external shutdown, 2
+    after bad parameters or ROS arguments (a malformed parameter file, a missing modes file, a
+    value out of range, an override naming no declared parameter), logged as one FATAL line
+    naming the parameter."""
+    install_stop_handlers()
     logger = rclpy.logging.get_logger(name)
     try:
-        rclpy.init(args=list(sys.argv if args is None else args))
+        rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl rejects the arguments (e.g. a malformed --params-file)
         logger.fatal(f"bad ROS arguments: {_one_line(exc)}")
         return 2
@@ -35,18 +93,21 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
     status = 0
     try:
         node = make_node()
+        check_overrides(node)
         if body is None:
-            rclpy.spin(node)
+            spin_until_stopped(node)
         else:
             status = body(node)
+        if _STOP.is_set():
+            status = interrupted
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted
     except (InputError, ParameterException, FileNotFoundError) as exc:
         logger.fatal(f"bad parameter: {_one_line(exc)}")
         status = 2
     except Exception:
-        # a signal shut the context down while a callback was publishing (rcl then raises
-        # "publisher's context is invalid" or fails to build the wait set): a clean exit
+        # the context was shut down from outside while a callback was publishing (rcl then
+        # raises "publisher's context is invalid" or fails to build the wait set): a clean exit
         if rclpy.ok():
             raise
         status = interrupted
@@ -57,4 +118,5 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
             except Exception:
                 pass
         rclpy.try_shutdown()
+        ignore_signals()
     return status

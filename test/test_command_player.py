@@ -10,11 +10,15 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nodetools import NodeProcess, RosHarness, run_to_exit  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from efw_ros.core.errors import InputError  # noqa: E402
 from efw_ros.core.scenario import Scenario, load_scenario  # noqa: E402
 from efw_ros.core.servo import FlapCommand, Servo  # noqa: E402
 from efw_ros.interfaces.topics import ANGLE_CMD, SINE_CMD  # noqa: E402
+from efw_ros.interfaces.wire import decode_segment  # noqa: E402
 from efw_ros.ros.command_player import command_messages  # noqa: E402
 
 SHORT = """servo: {zeta_c: 0.5, omega_c: 6.0}
@@ -45,7 +49,8 @@ def test_plays_the_scenario_on_time_and_exits_0(tmp_path):
     with RosHarness("player_test") as h:
         sines = h.subscribe(SINE_CMD, Float64MultiArray, 10)
         angles = h.subscribe(ANGLE_CMD, Float64, 10)
-        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0}) as p:
+        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0,
+                                                        "servo_node": "player_test"}) as p:
             assert p.wait(60) == 0, p.output()
             log = p.output()
         assert h.wait_for(lambda: len(sines) == 1 and len(angles) == 2, 5)
@@ -64,7 +69,8 @@ def test_start_time_parameter(tmp_path):
     with RosHarness("player_start") as h:
         angles = h.subscribe(ANGLE_CMD, Float64, 10)
         start = time.time() + 2.0
-        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "start_time": start}) as p:
+        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "start_time": start,
+                                                        "servo_node": "player_start"}) as p:
             assert p.wait(60) == 0, p.output()
         assert h.wait_for(lambda: len(angles) == 1, 5)
         received_wall = time.time() - (time.monotonic_ns() - angles.items[0][0]) * 1e-9
@@ -103,3 +109,77 @@ def test_a_signal_mid_scenario_exits_130_without_traceback(tmp_path, sig):
         rc = p.stop(sig, timeout=10)   # well before the second command at 60 s
         out = p.output()
     assert rc == 130 and "Traceback" not in out and "t = 60.000 s" not in out, out
+
+
+def test_help_prints_usage_and_exits_0():
+    rc, out = run_to_exit("efw_ros.ros.command_player", args=["--help"], timeout=30)
+    assert rc == 0 and out.startswith("usage: command_player") and "servo_node (string)" in out, out
+    assert "playing" not in out
+
+
+def test_another_subscriber_is_not_the_servo(tmp_path):
+    """A subscriber on both command topics that is not ``servo_node`` (a recorder, this test's
+    node): the player does not start, and times out with status 1 naming the servo."""
+    path = tmp_path / "short.yaml"
+    path.write_text(SHORT)
+    with RosHarness("not_the_servo") as h:
+        h.subscribe(SINE_CMD, Float64MultiArray, 10)
+        h.subscribe(ANGLE_CMD, Float64, 10)
+        rc, out = run_to_exit("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 2.0})
+    assert rc == 1 and "timed out" in out and "/servo_node" in out and "t = 0.000 s" not in out, out
+
+
+SEGMENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PLAYS = 10
+
+
+def play_with_recorder_first(tmp_path, plays=PLAYS, servo_node="servo_node", min_subscribers=2):
+    """``efw record`` of every namespace first; then, ``plays`` times, a fresh servo_node and a
+    command_player started together in namespace cp_k (two holds, angles 0.01 (k+1) and
+    -0.01 (k+1) rad, 0.1 s apart; ``min_subscribers`` 2: the servo and the recorder, as efw demo
+    plays). Returns per play (player status, the hold angles of the
+    servo's segments after its initial one, the angles of the commands in the bag) and the
+    players' outputs."""
+    from nodetools import ros_args
+    bag = tmp_path / "bag"
+    ns = [f"cp_{k}" for k in range(plays)]
+    rec = NodeProcess("efw_ros.cli", args=["record", "--out", str(bag)] + [a for n in ns for a in ("-n", n)])
+    results, outputs = [], []
+    with rec, RosHarness("player_check") as h:
+        assert h.wait_for(lambda: "recording into" in rec.output(), 30), rec.output()
+        for k, n in enumerate(ns):
+            a = 0.01 * (k + 1)
+            scenario = tmp_path / f"play_{k}.yaml"
+            scenario.write_text(f"servo: {{zeta_c: 0.5, omega_c: 6.0}}\ncommands:\n  - {{t: 0.0, hold: {{angle: {a}}}}}\n"
+                                f"  - {{t: 0.1, hold: {{angle: {-a}}}}}\n")
+            with NodeProcess("efw_ros.ros.servo_node", args=ros_args(extra=["-r", f"__ns:=/{n}"])), \
+                    NodeProcess("efw_ros.ros.command_player",
+                                args=ros_args({"scenario": str(scenario), "servo_node": servo_node,
+                                               "min_subscribers": min_subscribers, "wait_for_subscribers": 30.0},
+                                               extra=["-r", f"__ns:=/{n}"])) as player:
+                rc = player.wait(60)
+                outputs.append(player.output())
+                segs = h.subscribe(f"/{n}/servo/segment", Float64MultiArray, SEGMENT_QOS)
+                h.wait_for(lambda segs=segs: len(segs) >= 3, 5)
+                time.sleep(0.2)
+                holds = [decode_segment(m).command.constant_value for m in segs.messages[1:]]
+                results.append([rc, holds])
+        time.sleep(0.3)
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        for k, n in enumerate(ns):
+            conns = [c for c in r.connections if c.topic == f"/{n}/{ANGLE_CMD}"]
+            results[k].append([r.deserialize(raw, c.msgtype).data for c, _, raw in r.messages(connections=conns)])
+    return results, outputs
+
+
+def test_recorder_first_then_players_every_command_reaches_the_servo(tmp_path):
+    """The issue's failure (1-3 of 5 lost with a recorder subscribed first; servo_node:='' , the old
+    wait for any subscriber, lost the first command of 1 in 10 plays here): now every one of the
+    PLAYS x 2 commands is a segment of the servo, and in the bag."""
+    results, outputs = play_with_recorder_first(tmp_path)
+    for k, (rc, holds, recorded) in enumerate(results):
+        a = 0.01 * (k + 1)
+        assert rc == 0, outputs[k]
+        assert holds == [a, -a], (k, holds, outputs[k])
+        assert recorded == [a, -a], (k, recorded)

@@ -7,11 +7,19 @@ servo starts it at phase 0 on reception, so a scenario phase other than 0 is ref
 
 Parameters:
   scenario (string)             scenario YAML; default the installed config/scenario_paper.yaml
-  wait_for_subscribers (double) seconds to wait until every command topic the scenario uses has
-                                ``min_subscribers`` subscribers (0: do not wait); exit 1 on timeout
-  min_subscribers (int)         subscribers to wait for (1: the servo; 2: servo and a recorder)
+  servo_node (string)           the servo node to wait for: a name in the player's namespace, or
+                                a fully qualified one (/ns/name); empty: wait for no named node
+  wait_for_subscribers (double) seconds to wait (0: do not wait); exit 1 on timeout
+  min_subscribers (int)         matched subscriptions to wait for on each command topic, at least
   start_time (double)           node-clock time [s] of scenario t = 0; 0: when the subscribers
                                 are there
+
+Before the first command the player waits until, on every command topic the scenario uses, the
+graph shows a subscription of ``servo_node`` and the player's publisher has matched every
+subscription the graph shows that is QoS-compatible with it (and at least ``min_subscribers``):
+a recorder already subscribed does not count for the servo. After the last command it waits
+until every subscriber has acknowledged every command (typically 3 s, Fast DDS's heartbeat
+period; exit 1 after ``ACK_TIMEOUT_S`` = 10 s), so the last command is not lost with the player.
 
 The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's parameters: start
 servo_node with them (``efw demo`` does).
@@ -27,17 +35,20 @@ from typing import List, Tuple
 
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from std_msgs.msg import Float64, Float64MultiArray
 
 from ..core.errors import InputError
 from ..core.resources import installed_config
 from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
 from ..interfaces.topics import ANGLE_CMD, SINE_CMD
+from .graph import full_name, subscriptions_by
 from .parameters import declare
 from .qos import output_qos
 from .runner import run_node, stop_requested
 
 INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
+ACK_TIMEOUT_S = 10.0  # longest wait for the subscribers' acknowledgements after the last command
 
 
 def command_messages(scenario) -> List[Tuple[int, str, list]]:
@@ -63,17 +74,21 @@ class CommandPlayer(Node):
         super().__init__("command_player")
         path = declare(self, "scenario", "", "scenario YAML (empty: the installed scenario_paper.yaml)",
                        read_only=True)
+        servo = declare(self, "servo_node", "servo_node",
+                        "servo node whose command subscriptions are waited for (name in this namespace, "
+                        "or /ns/name; empty: none)", read_only=True)
+        self.servo_fqn = servo if not servo or servo.startswith("/") else full_name(self.get_namespace(), servo)
         self.wait_s = declare(self, "wait_for_subscribers", 10.0,
-                              "seconds to wait for subscribers on the command topics (0: no wait)",
+                              "seconds to wait for the servo's subscriptions on the command topics (0: no wait)",
                               low=0.0, high=3600.0, read_only=True)
-        self.min_subs = declare(self, "min_subscribers", 1, "subscribers to wait for on each command topic",
+        self.min_subs = declare(self, "min_subscribers", 1, "matched subscriptions to wait for on each command topic",
                                 low=0, high=100, read_only=True)
         self.start_time = declare(self, "start_time", 0.0,
                                   "node-clock time [s] of scenario t = 0 (0: when subscribed)",
                                   low=0.0, high=1e10, read_only=True)
         self.scenario_path = path or str(installed_config("scenario_paper.yaml"))
         self.messages = command_messages(load_scenario(self.scenario_path))
-        qos = output_qos("reliable")
+        qos = self.qos = output_qos("reliable")
         self.pubs = {ANGLE_CMD: self.create_publisher(Float64, ANGLE_CMD, qos),
                      SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos)}
         self._types = {ANGLE_CMD: Float64, SINE_CMD: Float64MultiArray}
@@ -81,20 +96,31 @@ class CommandPlayer(Node):
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def topic_ready(self, topic: str) -> bool:
+        """The servo's subscription on ``topic`` is in the graph and the publisher has matched
+        every QoS-compatible subscription there (at least ``min_subscribers``)."""
+        if self.servo_fqn and not subscriptions_by(self, topic, self.servo_fqn):
+            return False
+        compatible = [i for i in self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic))
+                      if qos_check_compatible(self.qos, i.qos_profile)[0] != QoSCompatibility.ERROR]
+        return self.pubs[topic].get_subscription_count() >= max(len(compatible), self.min_subs)
+
     def wait_for_subscribers(self) -> bool:
         used = sorted({topic for _, topic, _ in self.messages})
-        if self.wait_s <= 0 or self.min_subs <= 0:
+        if self.wait_s <= 0:
             return True
         deadline = time.monotonic() + self.wait_s
         while time.monotonic() < deadline and not stop_requested():
-            if all(self.pubs[t].get_subscription_count() >= self.min_subs for t in used):
+            if all(self.topic_ready(t) for t in used):
                 return True
             time.sleep(0.01)
         if stop_requested():  # a signal, not a timeout
             return False
-        counts = {t: self.pubs[t].get_subscription_count() for t in used}
-        self.get_logger().error(f"timed out after {self.wait_s} s waiting for {self.min_subs} "
-                                f"subscriber(s) on each of {used}: have {counts}")
+        have = {t: {"matched": self.pubs[t].get_subscription_count(),
+                    "servo": bool(self.servo_fqn and subscriptions_by(self, t, self.servo_fqn))} for t in used}
+        self.get_logger().error(f"timed out after {self.wait_s} s waiting for the subscriptions of "
+                                f"{self.servo_fqn or '(no named node)'} and {self.min_subs} matched on each of {used}: "
+                                f"have {have}")
         return False
 
     def play(self) -> int:
@@ -114,18 +140,31 @@ class CommandPlayer(Node):
             msg.data = values[0] if topic == ANGLE_CMD else values
             self.pubs[topic].publish(msg)
             self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {values}")
-        deadline = time.monotonic() + 2.0   # the subscribers acknowledge what was sent
-        for pub in self.pubs.values():
+        # every subscriber acknowledges every command (Fast DDS asks at its 3 s heartbeat period)
+        t_done = time.monotonic()
+        for topic, pub in self.pubs.items():
             while not pub.wait_for_all_acked(Duration(seconds=0.05)):
                 if stop_requested():
                     return INTERRUPTED
-                if time.monotonic() > deadline:
-                    break
-        self.get_logger().info("scenario done")
+                if time.monotonic() > t_done + ACK_TIMEOUT_S:
+                    self.get_logger().error(f"{topic}: not every subscriber acknowledged the commands "
+                                            f"within {ACK_TIMEOUT_S} s")
+                    return 1
+        self.get_logger().info(f"scenario done: every command acknowledged by every subscriber "
+                               f"({time.monotonic() - t_done:.1f} s after the last)")
         return 0
 
 
+USAGE = """usage: command_player [--ros-args -p scenario:=FILE.yaml -p servo_node:=NAME ...]
+"""
+
+
 def main(args=None) -> int:
+    argv = list(sys.argv if args is None else args)
+    mine = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in mine or "--help" in mine:
+        print(USAGE + __doc__)
+        return 0
     return run_node(CommandPlayer, "command_player", args, body=lambda node: node.play(), interrupted=INTERRUPTED)
 
 

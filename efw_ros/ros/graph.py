@@ -14,6 +14,19 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 
 
+def full_name(namespace: str, name: str) -> str:
+    """The fully qualified node name of ``name`` in ``namespace`` ('/' or '' is the root)."""
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def subscriptions_by(node, topic: str, node_name: str) -> list:
+    """The subscriptions (rclpy TopicEndpointInfo) that the node ``node_name`` (fully qualified,
+    e.g. '/left_wing/servo_node') has on ``topic`` (resolved by ``node``), as ``node`` sees the
+    graph."""
+    return [i for i in node.get_subscriptions_info_by_topic(node.resolve_topic_name(topic))
+            if full_name(i.node_namespace, i.node_name) == node_name]
+
+
 class GraphWatch:
     """The graph and first messages, seen from a node of its own.
 

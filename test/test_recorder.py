@@ -224,3 +224,59 @@ def test_namespaces_record_each_wing_s_topics(tmp_path):
     assert "/wing/hinge_wrench" not in meta
     assert all(t.startswith(("/left_wing/", "/right_wing/")) for t in meta)
     assert len(meta) == 16                      # the 8 efw_ros topics in each namespace
+
+
+def offered(bag):
+    """{topic: offered_qos_profiles} as rosbags reads them, as metadata.yaml holds them (rosbag2
+    Jazzy's form: a list of dicts, policies by name) and as the mcap channels' metadata string
+    (what rosbag2's mcap storage hands ``ros2 bag play``)."""
+    import yaml
+    from mcap.reader import make_reader
+    with AnyReader([bag], default_typestore=TYPESTORE) as r:
+        from_reader = {c.topic: list(c.ext.offered_qos_profiles) for c in r.connections}
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    from_yaml = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+                 for t in meta["topics_with_message_count"]}
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        channels = make_reader(f).get_summary().channels.values()
+        from_mcap = {c.topic: yaml.safe_load(c.metadata["offered_qos_profiles"]) for c in channels}
+    return from_reader, from_yaml, from_mcap
+
+
+def test_the_bag_holds_the_publishers_offered_qos(tmp_path):
+    """servo_node and wing_node (points_qos sensor_data) recorded: the bag's offered QoS of
+    servo/segment is the servo's (reliable, transient-local, keep last SEGMENT_HISTORY: what
+    ros2 bag play republishes it with), of wing/points the wing's best-effort sensor-data profile
+    (keep last 5), both from ros/qos.py; a topic from another node (/chatter) as the graph gives
+    it (history UNKNOWN, depth 0, as ros2 bag record writes it)."""
+    from nodetools import start_node
+    from rclpy.qos import HistoryPolicy
+    from std_msgs.msg import String
+
+    from efw_ros.core.model_sources import wing_modal_model
+    from efw_ros.ros.qos import output_qos, segment_qos
+    cache = str(tmp_path / "cache")
+    wing_modal_model(cache_dir=cache)
+    bag = tmp_path / "bag"
+    rec = start_recorder(bag, "servo/segment", "wing/points", "chatter")
+    with rec, RosHarness("pub_chatter2") as h, start_node("efw_ros.ros.servo_node") as servo, \
+            start_node("efw_ros.ros.wing_node", {"cache_dir": cache, "points_qos": "sensor_data"}) as wing:
+        pub = h.publisher("chatter", String, QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT))
+        assert RosHarness.wait_for(lambda: "first message on /wing/points" in rec.output(), 60), \
+            rec.output() + servo.output() + wing.output()
+        assert h.wait_for_subscribers(pub, 1, 20)
+        pub.publish(String(data="x"))
+        time.sleep(0.5)
+        assert rec.stop(signal.SIGTERM) == 0, rec.output()
+    from_reader, from_yaml, from_mcap = offered(bag)
+    for topic, ref in (("/servo/segment", segment_qos()), ("/wing/points", output_qos("sensor_data"))):
+        (q,), (y,), (m,) = from_reader[topic], from_yaml[topic], from_mcap[topic]
+        assert (q.history.value, q.depth, q.reliability.value, q.durability.value) == \
+               (int(ref.history), ref.depth, int(ref.reliability), int(ref.durability)), (topic, q)
+        names = (ref.history.name.lower(), ref.depth, ref.reliability.name.lower(), ref.durability.name.lower())
+        assert (y["history"], y["depth"], y["reliability"], y["durability"]) == names, (topic, y)
+        assert (m["history"], m["depth"], m["reliability"], m["durability"]) == names, (topic, m)
+    assert from_yaml["/servo/segment"][0]["depth"] == 1000 and from_yaml["/servo/segment"][0]["durability"] == "transient_local"
+    (c,) = from_reader["/chatter"]
+    assert (c.history.value, c.depth, c.reliability.value, c.durability.value) == \
+           (int(HistoryPolicy.UNKNOWN), 0, int(ReliabilityPolicy.BEST_EFFORT), int(DurabilityPolicy.VOLATILE))

@@ -6,7 +6,9 @@ clock at reception, the way ``ros2 bag record`` does. Subscriptions use the QoS 
 found in the graph (reliable only if every publisher is reliable, transient-local only if every
 publisher is transient-local: rosbag2's rule); before a publisher is seen, the efw_ros topics use
 their documented profiles (``servo/segment`` reliable + transient-local, the others reliable +
-volatile) and a subscription found incompatible with a later publisher is re-created. The bag is
+volatile) and a subscription found incompatible with a later publisher is re-created. Each topic's
+connection carries the publishers' offered QoS (``offered_qos``), so ``ros2 bag play`` republishes
+``servo/segment`` reliable + transient-local. The bag is
 closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM (any number of
 them, at any moment: ``runner.install_stop_handlers``, the nodes' own mechanism).
 """
@@ -28,7 +30,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ..core.errors import InputError
+from ..interfaces import topics as T
 from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS, efw_name
+from .qos import mesh_qos, output_qos, segment_qos
 from .runner import ignore_signals, install_stop_handlers, stop_requested
 
 NODE_NAME = "efw_recorder"
@@ -64,6 +68,7 @@ class BagWriter:
         self.counts: Dict[str, int] = {}
         self._lock = threading.Lock()
         self._closed = False
+        self.last_write = time.monotonic()
 
     def add_topic(self, topic: str, msgtype: str, qos=None):
         """Add (once) the connection of ``topic``; ``qos`` a list of rosbags Qos offered profiles."""
@@ -77,6 +82,9 @@ class BagWriter:
                 self.counts[topic] = 0
             return self._connections[topic]
 
+    def has_topic(self, topic: str) -> bool:
+        return _fq(topic) in self._connections
+
     def write(self, topic: str, t_ns: int, raw: bytes) -> None:
         topic = _fq(topic)
         with self._lock:
@@ -84,6 +92,7 @@ class BagWriter:
                 return
             self._writer.write(self._connections[topic], int(t_ns), raw)
             self.counts[topic] += 1
+            self.last_write = time.monotonic()
 
     def set_custom_data(self, key: str, value: str) -> None:
         self._writer.set_custom_data(key, value)
@@ -95,18 +104,55 @@ class BagWriter:
                 self._writer.close()
 
 
-def _bag_qos(profile):
-    """rclpy QoSProfile -> rosbags Qos (the bag's offered_qos_profiles entry)."""
-    zero = QosTime(sec=0, nsec=0)
+def _qos_time(d) -> QosTime:
+    ns = int(d.nanoseconds)
+    return QosTime(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+def _bag_qos(profile, history=None, depth=None) -> Qos:
+    """rclpy QoSProfile (as the graph reports a publisher's) -> rosbags Qos, the bag's
+    offered_qos_profiles entry as ``ros2 bag record`` writes it; ``history``/``depth`` replace
+    the profile's (the graph reports history UNKNOWN, depth 0: DDS does not announce them)."""
     return Qos(
-        history=QosHistory.KEEP_ALL if profile.history == HistoryPolicy.KEEP_ALL else QosHistory.KEEP_LAST,
-        depth=int(profile.depth),
-        reliability=(QosReliability.RELIABLE if profile.reliability == ReliabilityPolicy.RELIABLE
-                     else QosReliability.BEST_EFFORT),
-        durability=(QosDurability.TRANSIENT_LOCAL if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                    else QosDurability.VOLATILE),
-        deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
-        liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+        history=QosHistory(int(profile.history if history is None else history)),
+        depth=int(profile.depth if depth is None else depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _efw_publishers() -> Dict[str, tuple]:
+    """efw_ros topic -> (the node that publishes it, the profiles it may offer: ros/qos.py)."""
+    reliable = output_qos("reliable")
+    return {T.SEGMENT: ("servo_node", [segment_qos()]), T.JOINT_STATES: ("servo_node", [reliable]),
+            T.POINTS: ("wing_node", [reliable, output_qos("sensor_data")]), T.MODAL_STATE: ("wing_node", [reliable]),
+            T.HINGE_WRENCH: ("wing_node", [reliable]),
+            T.MESH: ("wing_node", [mesh_qos("reliable"), mesh_qos("sensor_data")]),
+            T.ANGLE_CMD: ("command_player", [reliable]), T.SINE_CMD: ("command_player", [reliable])}
+
+
+def offered_qos(topic: str, publishers) -> List[Qos]:
+    """The offered_qos_profiles of ``topic``: one per publisher (rclpy TopicEndpointInfo), its
+    reliability, durability, deadline, lifespan and liveliness as the graph reports them. The
+    graph has no history depth (UNKNOWN, 0); an efw_ros node's publisher (by name, or not yet
+    named by the graph) offering an efw_ros profile's reliability and durability gets that
+    profile's history and depth (ros/qos.py), any other publisher UNKNOWN, 0 as in ``ros2 bag
+    record``'s bags."""
+    known = _efw_publishers().get(efw_name(topic) or "")
+    out = []
+    for p in publishers:
+        q = p.qos_profile
+        history = depth = None
+        if known is not None and p.node_name in (known[0], "_NODE_NAME_UNKNOWN_"):
+            for cand in known[1]:
+                if cand.reliability == q.reliability and cand.durability == q.durability:
+                    history, depth = cand.history, cand.depth
+                    break
+        out.append(_bag_qos(q, history, depth))
+    return out
 
 
 def _profile(reliable: bool, transient_local: bool):
@@ -138,13 +184,14 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             pkg, _, name = msgtype.split("/")
             cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
             profile = _profile(reliable, transient_local)
-            self.bag.add_topic(topic, msgtype, [_bag_qos(profile)])
             old = self._efw_subs.pop(topic, None)
             if old is not None:
                 self.destroy_subscription(old)
             clock = self.get_clock()
 
-            def on_message(raw, topic=topic):
+            def on_message(raw, topic=topic, msgtype=msgtype):
+                if not self.bag.has_topic(topic):
+                    self.add_connection(topic, msgtype)
                 self.bag.write(topic, clock.now().nanoseconds, raw)
                 if on_first_message is not None and self.bag.counts[topic] == 1:
                     on_first_message(topic)
@@ -152,10 +199,25 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             self._efw_subs[topic] = self.create_subscription(cls, topic, on_message, profile, raw=True)
             self._efw_qos[topic] = (reliable, transient_local)
 
+        def add_connection(self, topic: str, msgtype: str) -> None:
+            """The bag's connection of ``topic``, with the offered QoS of the publishers the graph
+            shows now (made when the first publisher is seen or the first message arrives; for a
+            topic never published, at the end with none)."""
+            self.bag.add_topic(topic, msgtype, offered_qos(topic, self.get_publishers_info_by_topic(topic)))
+
+        def finish(self) -> None:
+            """Connections for the subscribed topics that have none yet."""
+            for topic in self._wanted:
+                if topic in self._efw_types and not self.bag.has_topic(topic):
+                    self.add_connection(topic, self._efw_types[topic])
+
         def _check_graph(self):
             for topic in self._wanted:
                 pubs = self.get_publishers_info_by_topic(topic)
                 msgtype = self._efw_types.get(topic)
+                if pubs and msgtype is not None and topic in self._efw_qos and not self.bag.has_topic(topic) \
+                        and all(p.node_name != "_NODE_NAME_UNKNOWN_" for p in pubs):
+                    self.add_connection(topic, msgtype)
                 if pubs:
                     found = {p.topic_type for p in pubs}
                     if msgtype is None:
@@ -203,10 +265,12 @@ def record(out, topics: Optional[Iterable[str]] = None, storage: str = "mcap",
             t_end = None if duration is None else time.monotonic() + duration
             while not stop_requested() and (t_end is None or time.monotonic() < t_end):
                 executor.spin_once(timeout_sec=0.05)
-            # take what the middleware already holds before closing
-            deadline = time.monotonic() + 0.2
-            while time.monotonic() < deadline:
+            # take what the middleware already holds before closing: until 0.1 s without a
+            # message (at most 1 s)
+            t_stop = time.monotonic()
+            while time.monotonic() < t_stop + 1.0 and time.monotonic() < max(bag.last_write, t_stop) + 0.1:
                 executor.spin_once(timeout_sec=0.01)
+            node.finish()
             executor.shutdown(timeout_sec=0.5)
         finally:
             if node is not None:

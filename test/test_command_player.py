@@ -183,3 +183,25 @@ def test_recorder_first_then_players_every_command_reaches_the_servo(tmp_path):
         assert rc == 0, outputs[k]
         assert holds == [a, -a], (k, holds, outputs[k])
         assert recorded == [a, -a], (k, recorded)
+
+
+def test_a_servo_that_stops_acknowledging_fails_the_play(tmp_path):
+    """The servo is frozen (SIGSTOP) after the first command: the second is never acknowledged,
+    and the player says so and exits 1 after ACK_TIMEOUT_S instead of reporting success."""
+    from efw_ros.ros.command_player import ACK_TIMEOUT_S
+    path = tmp_path / "two.yaml"
+    path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, hold: {angle_deg: 1.0}}\n"
+                    "  - {t: 0.5, hold: {angle_deg: 2.0}}\n")
+    with NodeProcess("efw_ros.ros.servo_node") as servo, \
+            NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 30.0}) as p:
+        assert RosHarness.wait_for(lambda: "t = 0.000 s" in p.output() or not p.alive(), 40), p.output()
+        servo.proc.send_signal(signal.SIGSTOP)
+        try:
+            t0 = time.monotonic()
+            rc = p.wait(ACK_TIMEOUT_S + 30)
+            waited = time.monotonic() - t0
+        finally:
+            servo.proc.send_signal(signal.SIGCONT)
+        out = p.output()
+    assert rc == 1 and "not every subscriber acknowledged" in out and "scenario done" not in out, out
+    assert waited >= ACK_TIMEOUT_S, waited

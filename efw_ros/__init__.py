@@ -11,3 +11,9 @@ contracts in setup.cfg check it; docs/architecture.md draws it):
 - ``core``: the physics, with no ROS, rosbags or matplotlib import.
 """
 __version__ = "0.1.0"
+
+# in servo_node, wing_node, command_player and `efw record` only: a signal during the imports
+# ends the process at once and cleanly (efw_ros.stopping, standard library only)
+from .stopping import install_early as _install_early  # noqa: E402
+
+_install_early()

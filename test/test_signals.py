@@ -3,10 +3,12 @@ start-up or while spinning (a second signal then lands in the shut-down), for se
 (3 times each), command_player and ``efw record``: the documented exit status (0; 130 for
 command_player), no traceback, and the recorder's bag readable with rosbags.
 
-"start-up" is the instant the executable's own SIGTERM handler is installed (seen in
-/proc/<pid>/status SigCgt: ``runner.install_stop_handlers``, the first thing ``run_node`` and
-``record`` do): rclpy.init and the node's construction still lie ahead. "spinning" is after the
-node's first /diagnostics message (its 1 Hz timer has run), the player's first command, the
+"start-up" is a moment after the executable's first SIGTERM handler is installed (seen in
+/proc/<pid>/status SigCgt; efw_ros.stopping.install_early, when efw_ros is imported): run k waits
+a further START_SPREAD_S * frac(0.618 k), so the runs spread over the imports, rclpy.init and the
+node's construction (and, for the latest, its first spin); at least one of them must come before
+rclpy is even loaded (/proc/<pid>/maps). "spinning" is after the node's first
+/diagnostics message (its 1 Hz timer has run), the player's first command, the
 recorder's "recording into". Processes run several at a time, each in its own namespace."""
 import itertools
 import signal
@@ -25,11 +27,13 @@ from nodetools import NodeProcess  # noqa: E402
 
 from efw_ros.core.model_sources import wing_modal_model  # noqa: E402
 from efw_ros.ros.graph import GraphWatch  # noqa: E402
+from efw_ros.stopping import executable_status  # noqa: E402
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 PATTERNS = (None, 0, 1, 5, 20, 50, 100)     # None: once; else twice, this many ms apart
 PHASES = ("start-up", "spinning")
 PARALLEL = 6
+START_SPREAD_S = 1.5
 LONG_SCENARIO = ("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.0, hold: {angle_deg: 1.0}}\n"
                  "  - {t: 600.0, hold: {angle_deg: 2.0}}\n")
 
@@ -44,6 +48,15 @@ def term_handler_installed(pid: int) -> bool:
     except FileNotFoundError:
         pass
     return False
+
+
+def rcl_loaded(pid: int) -> bool:
+    """rclpy's C library is mapped: the process is past ``import rclpy``."""
+    try:
+        with open(f"/proc/{pid}/maps") as f:
+            return "librcl.so" in f.read()
+    except (FileNotFoundError, ProcessLookupError):
+        return True
 
 
 def wait(pred, p, timeout=60.0, period=0.0005):
@@ -63,10 +76,13 @@ class Case:
         self.ns = f"sig_{kind}_{k}"
         self.tmp, self.cache_dir, self.watch = tmp, cache_dir, watch
         self.bag = tmp / f"bag_{k}"
+        self.in_imports = False   # the signal came before rclpy was even imported
+        self.offset_s = START_SPREAD_S * ((0.618034 * k) % 1.0) if phase == "start-up" else 0.0
 
     def __str__(self):
         pattern = "once" if self.gap_ms is None else f"twice {self.gap_ms} ms apart"
-        return f"{self.kind} {signal.Signals(self.sig).name} {pattern} during {self.phase} (#{self.k})"
+        at = f" +{self.offset_s:.3f} s" if self.phase == "start-up" else ""
+        return f"{self.kind} {signal.Signals(self.sig).name} {pattern} during {self.phase}{at} (#{self.k})"
 
     def start(self) -> NodeProcess:
         ns = ["-r", f"__ns:=/{self.ns}"]
@@ -93,6 +109,8 @@ class Case:
             ready = (lambda: term_handler_installed(p.pid)) if self.phase == "start-up" else (lambda: self.running(p))
             if not wait(ready, p, period=0.0005 if self.phase == "start-up" else 0.02):
                 return f"{self}: never reached {self.phase}:\n{p.output()}"
+            time.sleep(self.offset_s)
+            self.in_imports = self.phase == "start-up" and not rcl_loaded(p.pid)
             p.proc.send_signal(self.sig)
             if self.gap_ms is not None:
                 time.sleep(self.gap_ms * 1e-3)
@@ -106,7 +124,8 @@ class Case:
         expected = 130 if self.kind == "command_player" else 0
         if rc != expected or "Traceback" in out:
             return f"{self}: exit {rc} (expected {expected}):\n{out}"
-        if self.kind == "record":
+        if self.kind == "record" and (self.bag.exists() or "recording into" in out):
+            # (a signal during the imports ends efw record before it has created the bag)
             try:
                 with AnyReader([self.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
                     sum(1 for _ in r.messages())
@@ -133,5 +152,23 @@ def test_every_signal_pattern_exits_cleanly(kind, repeats, tmp_path, cache_dir):
         t0 = time.monotonic()
         with ThreadPoolExecutor(PARALLEL) as pool:
             failures = [f for f in pool.map(Case.run, cases) if f]
-        print(f"{kind}: {len(cases)} signal patterns in {time.monotonic() - t0:.0f} s, {len(failures)} unclean")
+        early = sum(c.in_imports for c in cases)
+        print(f"{kind}: {len(cases)} signal patterns in {time.monotonic() - t0:.0f} s, {len(failures)} unclean; "
+              f"{early} of {len(cases) // 2} start-up signals came during the imports (before rclpy)")
     assert not failures, f"{len(failures)} of {len(cases)} unclean:\n" + "\n\n".join(failures[:3])
+    assert early >= 1   # the start-up runs reach back into the imports
+
+
+@pytest.mark.parametrize("argv, status", [
+    (["python", "-m", "efw_ros.ros.servo_node", "--ros-args", "-p", "zeta_c:=0.5"], 0),
+    (["python", "/opt/ros/lib/efw_ros/wing_node", "--ros-args"], 0),
+    (["python", "-u", "-m", "efw_ros.ros.command_player"], 130),
+    (["python", "/venv/bin/efw", "record", "--out", "bag"], 0),
+    (["python", "-m", "efw_ros.cli", "record", "-o", "bag"], 0),
+    (["python", "/venv/bin/efw", "demo"], None),        # the demo and the other commands keep Ctrl-C -> 130
+    (["python", "-m", "pytest", "test"], None),
+    (["python", "-c", "import efw_ros"], None),
+    (["python"], None),
+])
+def test_the_first_stage_is_only_for_the_executables(argv, status):
+    assert executable_status(argv) == status

@@ -25,7 +25,7 @@ The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's paramet
 servo_node with them (``efw demo`` does).
 
 SIGINT or SIGTERM (once or several times, at any moment) stops the player within 50 ms
-(``runner.stop_requested``): exit status 130, no traceback.
+(``stopping.stop_requested``): exit status 130, no traceback.
 """
 from __future__ import annotations
 
@@ -42,10 +42,11 @@ from ..core.errors import InputError
 from ..core.resources import installed_config
 from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
 from ..interfaces.topics import ANGLE_CMD, SINE_CMD
+from ..stopping import stop_requested
 from .graph import full_name, subscriptions_by
 from .parameters import declare
 from .qos import output_qos
-from .runner import run_node, stop_requested
+from .runner import run_node
 
 INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
 ACK_TIMEOUT_S = 10.0  # longest wait for the subscribers' acknowledgements after the last command

@@ -10,7 +10,7 @@ volatile) and a subscription found incompatible with a later publisher is re-cre
 connection carries the publishers' offered QoS (``offered_qos``), so ``ros2 bag play`` republishes
 ``servo/segment`` reliable + transient-local. The bag is
 closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM (any number of
-them, at any moment: ``runner.install_stop_handlers``, the nodes' own mechanism).
+them, at any moment: ``stopping``, the nodes' own mechanism).
 """
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ from rosbags.typesys import Stores, get_typestore
 from ..core.errors import InputError
 from ..interfaces import topics as T
 from ..interfaces.topics import EFW_TOPICS, TRANSIENT_LOCAL_TOPICS, efw_name
+from ..stopping import ignore_signals, install_stop_handlers, stop_requested
 from .qos import mesh_qos, output_qos, segment_qos
-from .runner import ignore_signals, install_stop_handlers, stop_requested
 
 NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")

@@ -2,22 +2,14 @@
 node, spin (or run a body), exit 0 on SIGINT/SIGTERM and 2 with one clear FATAL line on bad
 parameters or ROS arguments, and shut down cleanly.
 
-Signals: ``install_stop_handlers`` replaces rclpy's signal handling (``rclpy.init`` is called with
-``SignalHandlerOptions.NO``) by one handler for SIGINT and SIGTERM that only sets a stop flag
-(``stop_requested()``). Nothing is raised from a signal, so one or several signals at any spacing,
-during start-up (node construction), spinning or shut-down (``destroy_node``), all end in the same
-orderly exit: the spin loop (or a body polling ``stop_requested``) returns within ``SPIN_PERIOD``,
-the node is destroyed and the context shut down. Then ``ignore_signals`` sets both to SIG_IGN for
-the rest of the process: Python's finalisation resets the dispositions of Python-level handlers
-to SIG_DFL, and a signal during the interpreter's (and Fast DDS's) tear-down would otherwise kill
-the process with status -2 or -15 (measured: 12 of 84 servo_node runs with a second SIGINT 50 ms
-after the first). Before ``run_node`` runs (the interpreter's start and
-the imports, ~1 s) Python's defaults apply."""
+Signals (``stopping``): ``rclpy.init`` is called with ``SignalHandlerOptions.NO`` and
+``install_stop_handlers`` makes SIGINT and SIGTERM only set a stop flag, so one or several signals
+at any spacing, during start-up (node construction), spinning or shut-down (``destroy_node``) all
+end in the same orderly exit: the spin loop (or a body polling ``stop_requested``) returns within
+``SPIN_PERIOD``, the node is destroyed, the context shut down, then ``ignore_signals``."""
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 from typing import Callable, Optional, Sequence
 
 import rclpy
@@ -26,34 +18,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.errors import InputError
+from ..stopping import ignore_signals, install_stop_handlers, stop_requested
 from .parameters import check_overrides
 
 #: longest wait of the spin loop [s]: a signal is acted on within this time
 SPIN_PERIOD = 0.05
-
-_STOP = threading.Event()
-
-
-def _on_signal(signum, frame) -> None:
-    _STOP.set()
-
-
-def install_stop_handlers() -> None:
-    """SIGINT and SIGTERM set the stop flag and do nothing else (main thread only; idempotent)."""
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, _on_signal)
-
-
-def ignore_signals() -> None:
-    """SIGINT and SIGTERM ignored from now on (the process is shutting down)."""
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, signal.SIG_IGN)
-
-
-def stop_requested() -> bool:
-    """True once SIGINT or SIGTERM has arrived (after ``install_stop_handlers``)."""
-    return _STOP.is_set()
-
 
 def spin_until_stopped(node, executor=None) -> None:
     """Spin ``node`` until a signal sets the stop flag or its context is shut down."""
@@ -62,7 +31,7 @@ def spin_until_stopped(node, executor=None) -> None:
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
     try:
-        while not _STOP.is_set() and node.context.ok():
+        while not stop_requested() and node.context.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
     finally:
         if own:
@@ -98,7 +67,7 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
             spin_until_stopped(node)
         else:
             status = body(node)
-        if _STOP.is_set():
+        if stop_requested():
             status = interrupted
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted

@@ -39,6 +39,20 @@ def test_a_phase_cannot_be_played():
     assert e.value.field == "commands[0].phase"
 
 
+def test_a_sine_after_a_sine_must_have_the_running_phase():
+    """The servo keeps a running sine's phase (servo.modulated_sine): a scenario sine after a sine
+    plays only with that phase, 2π·2 Hz·0.3 s = 1.2π here, so efw response and the nodes agree."""
+    first = FlapCommand.sine(0.1, 2.0)
+    for phase, ok in ((0.0, False), (1.2 * math.pi, True), (1.2 * math.pi - 2 * math.pi, True), (1.2 * math.pi + 1e-6, False)):
+        sc = Scenario(Servo(0.5, 6.0), 0.0, ((0.0, first), (0.3, FlapCommand.sine(0.2, 3.0, phase=phase))))
+        if ok:
+            assert command_messages(sc)[1] == (300_000_000, SINE_CMD, [0.2, 3.0, 0.0])
+        else:
+            with pytest.raises(InputError) as e:
+                command_messages(sc)
+            assert e.value.field == "commands[1].phase" and "3.7699" in str(e.value)
+
+
 def test_plays_the_scenario_on_time_and_exits_0(tmp_path):
     path = tmp_path / "short.yaml"
     path.write_text(SHORT)

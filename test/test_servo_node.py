@@ -133,6 +133,67 @@ def test_sine_then_hold_follow_the_chained_closed_form_and_solve_ivp(rig):
     np.testing.assert_allclose(gd[sel], y[1], rtol=0, atol=1e-7)
 
 
+def test_sine_commands_keep_the_running_phase_and_an_equal_one_starts_nothing(rig):
+    """From the hold a sine starts at phase 0; a new frequency, then a new amplitude and offset,
+    keep the running phase 2π·f·(t_k − t_{k−1}) (the stamps of the published segments); an equal
+    sine starts no segment (the next hold follows the last sine directly). joint_states equal the
+    chained closed form and DOP853 of Eq. 17 under the analytic phase-continuous input."""
+    requests = [(0.3, 2.0, 0.0), (0.3, 3.0, 0.0), (0.2, 3.0, 0.05)]
+    for k, r in enumerate(requests):
+        rig.send_sine(*r)
+        rig.wait_segments(k + 2)
+        time.sleep(0.35)
+    rig.send_sine(*requests[-1])            # equal to the running sine: no segment
+    time.sleep(0.3)
+    rig.send_angle(0.1)
+    rig.wait_segments(5)
+    time.sleep(0.4)
+    segs = rig.segments()
+    assert len(segs) == 5 and segs[4].command == FlapCommand.hold(0.1)
+    assert "Traceback" not in rig.node.output()
+    phase = 0.0
+    for k, (a, f, off) in enumerate(requests):
+        c = segs[k + 1].command
+        assert (c.amplitude, c.frequency_hz, c.offset) == (a, f, off)
+        if k:
+            prev = requests[k - 1][1]
+            phase = math.fmod(phase + 2 * math.pi * prev * (segs[k + 1].t0_ns - segs[k].t0_ns) * 1e-9, 2 * math.pi)
+        assert min(abs(c.phase - phase), 2 * math.pi - abs(c.phase - phase)) <= 1e-9, (k, c.phase, phase)
+    tl = reference_timeline(segs)
+    t, g, gd = rig.joint_samples()
+    st = tl.state(t)
+    np.testing.assert_allclose(g, st.gamma, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gd, st.gamma_dot, rtol=0, atol=1e-9)
+    # independent: DOP853 of Eq. 17 with γ_in = A_k sin(φ_k + 2πf_k(t − t_k)), φ_k summed above
+    t0s = [s.t0_ns for s in segs[1:]]
+    phases = [0.0]
+    for k in range(1, len(requests)):
+        phases.append(phases[-1] + 2 * math.pi * requests[k - 1][1] * (t0s[k] - t0s[k - 1]) * 1e-9)
+
+    def gin(ts):  # ts [s] from the first sine
+        k = int(np.searchsorted(np.array(t0s) - t0s[0], ts * 1e9, side="right")) - 1
+        if k >= len(requests):
+            return 0.1
+        a, f, off = requests[k]
+        return off + a * math.sin(phases[k] + 2 * math.pi * f * (ts - (t0s[k] - t0s[0]) * 1e-9))
+
+    def rhs(ts, y):
+        return [y[1], OMEGA_C ** 2 * (gin(ts) - y[0]) - 2 * ZETA_C * OMEGA_C * y[1]]
+
+    sel = t >= t0s[0]
+    ts = (t[sel] - t0s[0]) * 1e-9
+    edges = [(x - t0s[0]) * 1e-9 for x in t0s] + [ts[-1] + 1e-3]
+    y0, ys = [0.0, 0.0], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sol = solve_ivp(rhs, (a, b), y0, rtol=1e-12, atol=1e-14, method="DOP853", dense_output=True)
+        inside = (ts >= a) & (ts < b)
+        ys.append(sol.sol(ts[inside]))
+        y0 = sol.y[:, -1]
+    y = np.hstack(ys)
+    np.testing.assert_allclose(g[sel], y[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gd[sel], y[1], rtol=0, atol=1e-8)
+
+
 BAD = [
     ("flap_angle_cmd", (math.nan,)), ("flap_angle_cmd", (math.inf,)), ("flap_angle_cmd", (1.6,)),
     ("flap_angle_cmd", (-2.0,)),

@@ -146,6 +146,35 @@ class FlapCommand:
         return s + self._poly(tau, 2) if self.coefficients else s
 
 
+def is_running_sine(command: FlapCommand) -> bool:
+    """True for a sine about a constant offset (amplitude and frequency > 0, no polynomial part)."""
+    return not command.coefficients and command.amplitude != 0.0 and command.frequency_hz != 0.0
+
+
+def modulated_sine(running: FlapCommand, elapsed_ns: int, amplitude: float, frequency_hz: float,
+                   offset: float = 0.0):
+    """The command a new sine request (``amplitude`` [rad], ``frequency_hz``, ``offset`` [rad])
+    starts ``elapsed_ns`` after the start of the ``running`` command, or None when it would change
+    nothing:
+
+    - from anything but a running sine (a hold, a trajectory piece) the sine starts at phase 0
+      (Eq. 19, the paper's scenario);
+    - while a sine runs, the new sine keeps the running phase φ = phase + 2πf·elapsed (mod 2π)
+      (``continued``): the phase is continuous, amplitude, offset and frequency change from then on
+      (phase-continuous frequency and amplitude modulation);
+    - a request equal to the running sine (same amplitude, frequency and offset) returns None: no
+      new segment.
+    """
+    running = require_command("running", running)
+    new = FlapCommand.sine(amplitude, frequency_hz, offset=offset)
+    if not is_running_sine(running):
+        return new
+    if (new.amplitude, new.frequency_hz, new.offset) == (running.amplitude, running.frequency_hz, running.offset):
+        return None
+    return FlapCommand.sine(new.amplitude, new.frequency_hz, offset=new.offset,
+                            phase=running.continued(elapsed_ns).phase)
+
+
 @dataclass(frozen=True)
 class Servo:
     """Second-order servo G(s) = ω_c² / (s² + 2ζ_cω_cs + ω_c²) (Eq. 17); ζ_c ≥ 0, ω_c > 0 [rad/s]."""

@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import InputError, require_finite, require_ns
 from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, WingModes
-from .servo import FlapCommand, Servo, require_command, require_servo
+from .servo import FlapCommand, Servo, modulated_sine, require_command, require_servo
 
 NS = 1e-9
 
@@ -138,6 +138,86 @@ class Timeline:
             self._segments[-1] = seg
             return seg
         return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
+
+    # -- commands that replace what is scheduled (servo_node) ---------------------------------
+    def scheduled_after(self, t_ns: int) -> int:
+        """How many segments start after ``t_ns`` (scheduled ahead: a trajectory's later pieces)."""
+        return len(self._starts) - bisect.bisect_right(self._starts, require_ns("t_ns", t_ns))
+
+    def schedule(self, t_ns: int, pieces, servo: Optional[Servo] = None) -> List[Segment]:
+        """Start the pieces [(offset_ns, FlapCommand), ...] (offsets integer ns from ``t_ns``,
+        the first 0, strictly increasing: ``trajectory.trajectory_pieces``) at ``t_ns`` + offset,
+        each from the exact state the previous one reached, **replacing** every segment that
+        starts at or after ``t_ns`` (the rest of a running trajectory); the segment in force at
+        ``t_ns`` supplies the initial state (``servo``: from then on, default that segment's).
+        The new segments are returned. Every piece is built (and validated) before anything
+        changes: on InputError the timeline is unchanged."""
+        t_ns = require_ns("t_ns", t_ns)
+        k = self._index(t_ns)
+        prev = self._segments[k]
+        if servo is None:
+            servo = prev.servo
+        try:
+            pieces = [(require_ns(f"pieces[{i}].offset_ns", off), require_command(f"pieces[{i}].command", cmd))
+                      for i, (off, cmd) in enumerate(pieces)]
+        except (TypeError, ValueError):
+            raise InputError("pieces", "expected a sequence of (offset_ns, FlapCommand)") from None
+        if not pieces or pieces[0][0] != 0:
+            raise InputError("pieces", "the first piece must start at offset 0")
+        built: List[Segment] = []
+        last_off = -1
+        for i, (off, cmd) in enumerate(pieces):
+            if not off > last_off:
+                raise InputError(f"pieces[{i}].offset_ns", f"offsets must increase strictly ({off} after {last_off})")
+            last_off = off
+            t = t_ns + off
+            if t == prev.t0_ns:   # only the first piece, at the start of the segment in force: replaces it
+                state = (prev.gamma0, prev.gamma_dot0, prev.eta0, prev.eta_dot0)
+            else:
+                state = prev.response.state_at((t - prev.t0_ns) * NS)
+            prev = self._make(t, cmd, servo, *state)
+            built.append(prev)
+        keep = k if self._starts[k] == t_ns else k + 1
+        del self._segments[keep:]
+        del self._starts[keep:]
+        for seg in built:
+            self._segments.append(seg)
+            self._starts.append(seg.t0_ns)
+        if self.max_segments is not None and len(self._segments) > self.max_segments:
+            drop = len(self._segments) - self.max_segments
+            del self._segments[:drop]
+            del self._starts[:drop]
+            self._dropped = True
+        return built
+
+    def replace(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None) -> Segment:
+        """``cmd`` from ``t_ns`` on, replacing whatever was scheduled from then (``schedule``)."""
+        return self.schedule(t_ns, [(0, cmd)], servo)[0]
+
+    def sine(self, t_ns: int, amplitude: float, frequency_hz: float, offset: float = 0.0) -> Optional[Segment]:
+        """A sine request at ``t_ns`` (servo_node's ``flap_sine_cmd``) by the rule of
+        ``servo.modulated_sine``: from a hold or a trajectory piece it starts at phase 0; while a
+        sine runs it keeps the running phase; a request equal to the running sine starts no
+        segment (None) — unless segments are scheduled after ``t_ns``, which it then replaces
+        with the running sine continued. Replaces what was scheduled from ``t_ns`` (``replace``)."""
+        t_ns = require_ns("t_ns", t_ns)
+        running = self.segment_at(t_ns)
+        cmd = modulated_sine(running.command, t_ns - running.t0_ns, amplitude, frequency_hz, offset)
+        if cmd is None:
+            if not self.scheduled_after(t_ns):
+                return None
+            cmd = running.command.continued(t_ns - running.t0_ns)
+        return self.replace(t_ns, cmd)
+
+    def change_servo(self, t_ns: int, servo: Servo) -> List[Segment]:
+        """A new servo from ``t_ns`` on: the command in force continued (``FlapCommand.continued``)
+        and every segment scheduled after ``t_ns`` re-solved with ``servo`` (same commands, same
+        start times), chained from the exact state at ``t_ns``. The new segments are returned."""
+        t_ns = require_ns("t_ns", t_ns)
+        running = self.segment_at(t_ns)
+        later = [(s.t0_ns - t_ns, s.command) for s in self._segments if s.t0_ns > t_ns]
+        return self.schedule(t_ns, [(0, running.command.continued(t_ns - running.t0_ns))] + later,
+                             require_servo("servo", servo))
 
     def input_angle(self, t_ns: int) -> float:
         """γ_in [rad] of the last command at ``t_ns`` (at its start if ``t_ns`` is earlier): the

@@ -2,8 +2,10 @@
 topics at the scenario's times on the node clock, then exits 0.
 
 A hold (amplitude 0) goes out as std_msgs/Float64 on ``flap_angle_cmd`` [rad]; a sine as
-std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd`` (the
-servo starts it at phase 0 on reception, so a scenario phase other than 0 is refused).
+std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd``. The
+servo starts a sine at phase 0 from a hold and at the running phase while a sine runs
+(``servo.modulated_sine``), so a scenario sine must have that phase (0 after a hold; after a sine
+the running phase at its time, to 1e-9 rad) or it is refused.
 
 Parameters:
   scenario (string)             scenario YAML; default the installed config/scenario_paper.yaml
@@ -21,6 +23,7 @@ traceback.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import List, Tuple
@@ -32,6 +35,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from ..core.errors import InputError
 from ..core.resources import installed_config
 from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
+from ..core.servo import FlapCommand, modulated_sine
 from ..interfaces.topics import ANGLE_CMD, SINE_CMD
 from .parameters import declare
 from .qos import output_qos
@@ -44,15 +48,20 @@ def command_messages(scenario) -> List[Tuple[int, str, list]]:
     """[(t_ns, topic, values)] of a scenario's commands: values [angle] for ``flap_angle_cmd``,
     [amplitude, frequency_hz, offset] for ``flap_sine_cmd``. Pure (no ROS)."""
     out = []
+    running, running_ns = FlapCommand.hold(scenario.initial_angle), 0
     for i, (t_s, cmd) in enumerate(scenario.commands):
         t_ns = seconds_to_ns(f"commands[{i}].t", t_s)
         if cmd.is_constant:
             out.append((t_ns, ANGLE_CMD, [float(cmd.constant_value)]))
         else:
-            if cmd.phase != 0.0:
+            played = modulated_sine(running, t_ns - running_ns, cmd.amplitude, cmd.frequency_hz, cmd.offset)
+            phase = running.continued(t_ns - running_ns).phase if played is None else played.phase
+            if abs(math.remainder(cmd.phase - phase, 2 * math.pi)) > 1e-9:
                 raise InputError(f"commands[{i}].phase",
-                                 f"{SINE_CMD} carries no phase; the servo starts a sine at phase 0 (got {cmd.phase})")
+                                 f"{SINE_CMD} carries no phase; the servo would start this sine at phase {phase:.12g} "
+                                 f"rad (0 from a hold, the running phase after a sine), not {cmd.phase}")
             out.append((t_ns, SINE_CMD, [float(cmd.amplitude), float(cmd.frequency_hz), float(cmd.offset)]))
+        running, running_ns = cmd, t_ns
     return sorted(out, key=lambda m: m[0])
 
 

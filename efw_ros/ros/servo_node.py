@@ -2,8 +2,9 @@
 
 Commands (``flap_angle_cmd`` std_msgs/Float64 [rad]: hold/step; ``flap_sine_cmd``
 std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine from its arrival,
-phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
-from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
+at phase 0 from a hold, at the running phase while a sine runs, nothing for a sine equal to the
+running one: ``Timeline.sine``) each start a new segment of a servo-only ``Timeline`` at the
+node-clock time of arrival, from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
 transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``), and
 ``/diagnostics`` at 1 Hz (``interfaces.health.ServoHealth``). Topics, parameters and QoS:
@@ -118,17 +119,12 @@ class ServoNode(Node):
         self._publish_segment(tl.last)
         self._grid.restart(t)
 
-    def _start(self, command, servo=None):
-        """New segment now: ``command``, or the current command continued (``command`` None)."""
-        t = self._time()
-        last = self._timeline.last
-        if command is None:
-            command = last.command.continued(t - last.t0_ns)
-        self._publish_segment(self._timeline.command(t, command, servo))
-
-    def _accept(self, command):
-        self.health.accept(command_text(command))
-        self._start(command)
+    def _accept(self, text: str, start) -> None:
+        """An accepted command: the segments ``start(t)`` makes in the core Timeline at the arrival
+        time t are published (none when the command changes nothing)."""
+        self.health.accept(text)
+        for seg in start(self._time()):
+            self._publish_segment(seg)
 
     def _publish_segment(self, seg):
         self._segment_pub.publish(encode_segment(seg))
@@ -161,7 +157,8 @@ class ServoNode(Node):
             return self._reject(topics.ANGLE_CMD, f"angle {a} is not finite")
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
-        self._accept(FlapCommand.hold(a))
+        cmd = FlapCommand.hold(a)
+        self._accept(command_text(cmd), lambda t: [self._timeline.replace(t, cmd)])
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -179,7 +176,13 @@ class ServoNode(Node):
         if abs(offset) + amplitude > self._max_angle:
             return self._reject(topics.SINE_CMD, f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
                                                  f"max_angle {self._max_angle} rad")
-        self._accept(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
+        # the rule (phase 0 from a hold, the running phase kept while a sine runs, nothing for an
+        # equal sine) is the core's: Timeline.sine / servo.modulated_sine
+        def start(t):
+            seg = self._timeline.sine(t, amplitude, frequency_hz, offset)
+            return [] if seg is None else [seg]
+
+        self._accept(command_text(FlapCommand.sine(amplitude, frequency_hz, offset=offset)), start)
 
     # -- live parameters -----------------------------------------------------------------------
     def _apply_parameters(self, params):
@@ -192,7 +195,8 @@ class ServoNode(Node):
             self._max_frequency_hz = float(names["max_frequency_hz"])
         if "zeta_c" in names or "omega_c" in names:
             servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
-            self._start(None, servo)
+            for seg in self._timeline.change_servo(self._time(), servo):
+                self._publish_segment(seg)
             self.get_logger().info(f"servo changed to ζ_c={servo.zeta_c}, ω_c={servo.omega_c} rad/s: new segment")
 
 

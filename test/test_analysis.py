@@ -53,15 +53,31 @@ def _header(t_ns, frame=""):
     return T["std_msgs/msg/Header"](stamp=_stamp(t_ns), frame_id=frame)
 
 
+def segment_message(s, version=2):
+    """The servo/segment message of ``s`` as servo_node writes it (version 2) or wrote it before
+    trajectories (version 1: the bare field names, 10 values, written out here)."""
+    if version == 1:
+        c, sv = s.command, s.servo
+        label = "t0_sec,t0_nanosec,offset,amplitude,frequency_hz,phase,zeta_c,omega_c,gamma0,gamma_dot0"
+        values = [s.t0_ns // 10**9, s.t0_ns % 10**9, c.offset, c.amplitude, c.frequency_hz, c.phase, sv.zeta_c,
+                  sv.omega_c, s.gamma0, s.gamma_dot0]
+    else:
+        label, values = SEGMENT_LABEL, segment_values(s)
+    dim = T["std_msgs/msg/MultiArrayDimension"](label=label, size=len(values), stride=len(values))
+    return T["std_msgs/msg/Float64MultiArray"](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[dim], data_offset=0),
+                                               data=np.array(values, dtype=np.float64))
+
+
 def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None,
-              joints=("flap",), wings=None, wrench=False, perturb_wrench=None):
+              joints=("flap",), wings=None, wrench=False, perturb_wrench=None, segment_version=2):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
     ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
     sine segment continued (what the wing node does before the new segment reaches it).
     ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others.
     ``wings``: [(namespace, side)] for several wings of the same commands (default [(ns, 'right')]);
-    ``wrench``: wing/hinge_wrench too, stamped like the clouds (HingeLoads × the side's mirror)."""
+    ``wrench``: wing/hinge_wrench too, stamped like the clouds (HingeLoads × the side's mirror);
+    ``segment_version``: the servo/segment encoding (1: a bag recorded before version 2)."""
     tl = SCENARIO.timeline(model, t0_ns=T0)
     segs = tl.segments
     hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
@@ -69,10 +85,7 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     msgs = []
     for s in seg_list:
-        dim = T["std_msgs/msg/MultiArrayDimension"](label=SEGMENT_LABEL, size=10, stride=10)
-        m = T["std_msgs/msg/Float64MultiArray"](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[dim], data_offset=0),
-                                                data=np.array(segment_values(s)))
-        msgs.append(("servo/segment", s.t0_ns + 1000, m))
+        msgs.append(("servo/segment", s.t0_ns + 1000, segment_message(s, segment_version)))
     tj = np.arange(T0 - 400_000_000, T0 + int(t_end * 1e9), 5_000_000, dtype=np.int64)
     st = tl.state(np.clip(tj, T0, None))
     for k, t in enumerate(tj):
@@ -152,11 +165,12 @@ def efw(*args):
     return subprocess.run([sys.executable, "-m", "efw_ros.cli", *args], capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("storage,ns", [("mcap", ""), ("sqlite3", "/robot1")])
-def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
+@pytest.mark.parametrize("storage,ns,version", [("mcap", "", 2), ("sqlite3", "/robot1", 2), ("sqlite3", "", 1)],
+                         ids=["mcap", "sqlite3-namespaced", "version-1-segments"])
+def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns, version):
     wing, model, cache = small_wing
     bag = tmp_path / "bag"
-    tl, tp, w = write_bag(bag, model, storage=storage, ns=ns)
+    tl, tp, w = write_bag(bag, model, storage=storage, ns=ns, segment_version=version)
     out = tmp_path / "out"
     gif = storage == "mcap"
     r = efw("analyze", str(bag), "--out", str(out), "--config", str(wing), "--cache-dir", str(cache),
@@ -187,6 +201,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns):
     assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
     assert a.recording.counts[f"{ns}/wing/points"] == tp.size
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
+    assert all((s.issued_ns is None) == (version == 1) for s in a.segments)
 
 
 def test_the_flap_joint_is_found_by_its_configured_name(tmp_path, small_wing):

@@ -7,11 +7,19 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState, PointCloud2, PointField
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from efw_ros.core.errors import InputError
 from efw_ros.core.servo import FlapCommand, Servo
-from efw_ros.interfaces.wire import SEGMENT_LABEL, ServoSegment, cloud_array, decode_segment, segment_from_values, stamp_ns
+from efw_ros.interfaces.wire import (
+    SEGMENT_LABEL,
+    SEGMENT_V1_FIELDS,
+    ServoSegment,
+    cloud_array,
+    decode_segment,
+    segment_from_values,
+    stamp_ns,
+)
 from efw_ros.ros.messages import encode_segment, joint_state, point_cloud, time_msg
 
 T0 = 1_797_135_364_410_686_665  # ns: a present-day ROS time, beyond float64's exact integers
@@ -20,6 +28,22 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 def _segment():
     return ServoSegment(T0, FlapCommand.sine(0.25, 3.5, offset=-0.125, phase=0.75), Servo(0.5, 6.0), 0.0625, -1.5)
+
+
+def _poly_segment():
+    """A quintic trajectory piece issued 0.25 s ahead of its start."""
+    return ServoSegment(T0, FlapCommand.polynomial([0.125, -0.5, 2.0, -8.0, 0.25, 1e-3]), Servo(1.0, 12.0), 0.0625,
+                        -1.5, issued_ns=T0 - 250_000_000)
+
+
+def _v1_message(values):
+    """A version-1 servo/segment message as servo_node wrote it before version 2 (literal layout)."""
+    label = "t0_sec,t0_nanosec,offset,amplitude,frequency_hz,phase,zeta_c,omega_c,gamma0,gamma_dot0"
+    return Float64MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label=label, size=10, stride=10)],
+                                                     data_offset=0), data=[float(v) for v in values])
+
+
+V1_VALUES = [1_797_135_364.0, 410_686_665.0, -0.125, 0.25, 3.5, 0.75, 0.5, 6.0, 0.0625, -1.5]
 
 
 def test_time_msg_is_exact_and_inverts():
@@ -33,40 +57,68 @@ def test_time_msg_is_exact_and_inverts():
 
 def test_segment_encoding_layout_and_values():
     msg = encode_segment(_segment())
-    assert SEGMENT_LABEL == "t0_sec,t0_nanosec,offset,amplitude,frequency_hz,phase,zeta_c,omega_c,gamma0,gamma_dot0"
+    assert SEGMENT_LABEL == ("efw_segment_v2:t0_sec,t0_nanosec,issued_sec,issued_nanosec,offset,c1,c2,c3,c4,c5,"
+                             "amplitude,frequency_hz,phase,zeta_c,omega_c,gamma0,gamma_dot0")
     assert len(msg.layout.dim) == 1
     assert msg.layout.dim[0].label == SEGMENT_LABEL
-    assert msg.layout.dim[0].size == 10 and msg.layout.dim[0].stride == 10
+    assert msg.layout.dim[0].size == 17 and msg.layout.dim[0].stride == 17
     assert msg.layout.data_offset == 0
-    assert list(msg.data) == [1_797_135_364.0, 410_686_665.0, -0.125, 0.25, 3.5, 0.75, 0.5, 6.0, 0.0625, -1.5]
+    # issued at its start (no issue time given), no polynomial part
+    assert list(msg.data) == [1_797_135_364.0, 410_686_665.0, 1_797_135_364.0, 410_686_665.0, -0.125,
+                              0.0, 0.0, 0.0, 0.0, 0.0, 0.25, 3.5, 0.75, 0.5, 6.0, 0.0625, -1.5]
+    poly = encode_segment(_poly_segment())
+    assert list(poly.data) == [1_797_135_364.0, 410_686_665.0, 1_797_135_364.0, 160_686_665.0, 0.125,
+                               -0.5, 2.0, -8.0, 0.25, 1e-3, 0.0, 0.0, 0.0, 1.0, 12.0, 0.0625, -1.5]
+    assert list(encode_segment(_segment(), issued_ns=T0 - 1).data)[2:4] == [1_797_135_364.0, 410_686_664.0]
 
 
-def test_segment_round_trip_through_rclpy_and_rosbags_is_exact():
-    seg = _segment()
+@pytest.mark.parametrize("seg", [_segment(), _poly_segment()], ids=["sine", "quintic piece"])
+def test_segment_round_trip_through_rclpy_and_rosbags_is_exact(seg):
     raw = serialize_message(encode_segment(seg))
     back = decode_segment(deserialize_message(raw, Float64MultiArray))
-    assert back == seg and back.t0_ns == T0
+    assert back == seg and back.t0_ns == T0 and back.command.coefficients == seg.command.coefficients
+    assert back.issued_ns == (seg.issued_ns if seg.issued_ns is not None else T0)
     bag_msg = TYPESTORE.deserialize_cdr(raw, "std_msgs/msg/Float64MultiArray")
     assert isinstance(bag_msg.data, np.ndarray)
-    assert decode_segment(bag_msg) == seg
+    from_bag = decode_segment(bag_msg)
+    assert from_bag == seg and from_bag.issued_ns == back.issued_ns
+
+
+def test_version_1_segments_still_decode_through_rclpy_and_rosbags():
+    """A segment recorded before version 2 (literal values) decodes to the same sine, no issue time."""
+    raw = serialize_message(_v1_message(V1_VALUES))
+    for msg in (deserialize_message(raw, Float64MultiArray), TYPESTORE.deserialize_cdr(raw, "std_msgs/msg/Float64MultiArray")):
+        seg = decode_segment(msg)
+        assert seg == _segment() and seg.issued_ns is None and seg.command.coefficients == ()
 
 
 def test_segment_decode_rejects_foreign_layouts_and_values():
-    good = encode_segment(_segment())
+    good = encode_segment(_poly_segment())
     wrong_label = encode_segment(_segment())
-    wrong_label.layout.dim = [MultiArrayDimension(label="x", size=10, stride=10)]
+    wrong_label.layout.dim = [MultiArrayDimension(label="x", size=17, stride=17)]
     with pytest.raises(InputError, match="servo/segment"):
         decode_segment(wrong_label)
-    short = Float64MultiArray(layout=good.layout, data=list(good.data)[:9])
-    with pytest.raises(InputError, match="expected 10 values"):
+    wrong_version = encode_segment(_segment())
+    wrong_version.layout.dim = [MultiArrayDimension(label=SEGMENT_LABEL.replace("v2", "v3"), size=17, stride=17)]
+    with pytest.raises(InputError, match="servo/segment"):
+        decode_segment(wrong_version)
+    short = Float64MultiArray(layout=good.layout, data=list(good.data)[:16])
+    with pytest.raises(InputError, match="expected 17 values"):
         decode_segment(short)
+    with pytest.raises(InputError, match="expected 10 values"):
+        decode_segment(_v1_message(V1_VALUES[:9]))
     values = list(good.data)
-    for i, bad, field in ((8, math.nan, "gamma0"), (1, 1e9, "t0"), (0, 1.5, "t0"), (0, -1.0, "t0"),
-                          (3, -0.1, "amplitude"), (7, 0.0, "omega_c")):
+    for i, bad, field in ((15, math.nan, "gamma0"), (1, 1e9, "t0"), (0, 1.5, "t0"), (0, -1.0, "t0"),
+                          (3, 2e9, "issued"), (7, math.inf, "c3"), (10, -0.1, "amplitude"), (14, 0.0, "omega_c")):
         v = list(values)
         v[i] = bad
         with pytest.raises(InputError, match=field):
             segment_from_values(v)
+    for i, bad, field in ((8, math.nan, "gamma0"), (3, -0.1, "amplitude"), (7, 0.0, "omega_c")):
+        v = list(V1_VALUES)
+        v[i] = bad
+        with pytest.raises(InputError, match=field):
+            segment_from_values(v, SEGMENT_V1_FIELDS)
 
 
 def test_joint_state_fields():

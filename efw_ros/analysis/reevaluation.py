@@ -28,11 +28,18 @@ from .bag import Recording
 
 
 def unique_segments(rec: Recording) -> list:
-    """The recorded segments, one per t0 (a segment received twice, e.g. transient-local history
-    on a restart, counts once; at equal t0 the later one wins, as in the Timeline)."""
+    """The recorded segments in the order the servo issued them, each once (a segment received
+    twice, e.g. transient-local history on a restart, counts once; the later one wins).
+
+    Version 2 segments carry their issue time: ordered by (issued, t0), so the scheduled pieces
+    of a trajectory come in their order and a later command that replaced some of them follows
+    them (``SegmentFollower`` truncates there: REPLACED). Version 1 segments (no issue time,
+    every one issued at its t0): one per t0, by t0."""
+    segs = [seg for _, seg in rec.segments]
+    v2 = bool(segs) and all(getattr(s, "issued_ns", None) is not None for s in segs)
     out = {}
-    for _, seg in rec.segments:
-        out[seg.t0_ns] = seg
+    for seg in segs:
+        out[(seg.issued_ns, seg.t0_ns) if v2 else seg.t0_ns] = seg
     return [out[k] for k in sorted(out)]
 
 

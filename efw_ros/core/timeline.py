@@ -313,6 +313,7 @@ NOT_AT_REST = "not_at_rest"          # ... and the servo was not at rest there: 
 TRUNCATED = "truncated"              # older than the newest (clock went back): history cut there
 RESTARTED = "restarted"              # older than the kept history: new timeline, modes at rest
 RESYNCHRONISED = "resynchronised"    # γ0, γ̇0 differ from the follower's: taken from the segment
+REPLACED = "replaced"                # older than the newest but issued later: scheduled segments replaced
 
 
 def starts_at_rest(seg) -> bool:
@@ -328,15 +329,20 @@ class SegmentFollower:
 
     Each segment continues the timeline at its t0 from the modal state there and the servo state
     the segment carries (equal to the follower's own to rounding, unless a segment was missed:
-    then it re-synchronises γ, γ̇). A segment older than the newest one (the servo's clock went
-    back) truncates the history there first; one older than the kept history starts afresh with
-    the modes at rest. ``follow`` returns the events (the constants above) for the caller to log."""
+    then it re-synchronises γ, γ̇). A segment that starts before the newest one truncates the
+    history there first (``Timeline.truncate``: the segments starting after its t0 are dropped,
+    the one in force at its t0 supplies the state, exactly as the servo's ``Timeline.schedule``
+    did): REPLACED when it was issued no earlier than the previous segment (``issued_ns``, version
+    2 segments: a command replacing a trajectory's scheduled pieces), else TRUNCATED (the servo's
+    clock went back). One older than the kept history starts afresh with the modes at rest.
+    ``follow`` returns the events (the constants above) for the caller to log."""
 
     def __init__(self, omega, zeta, gim, max_segments: Optional[int] = None):
         self.omega, self.zeta, self.gim = omega, zeta, gim
         self.max_segments = max_segments
         self.timeline: Optional[Timeline] = None
         self.resynchronised = 0
+        self._issued: Optional[int] = None   # issue time of the last followed segment (version 2)
 
     @classmethod
     def from_model(cls, model, max_segments: Optional[int] = None) -> "SegmentFollower":
@@ -350,6 +356,8 @@ class SegmentFollower:
 
     def follow(self, seg) -> tuple:
         tl = self.timeline
+        issued, last_issued = getattr(seg, "issued_ns", None), self._issued
+        self._issued = issued
         if tl is None:
             self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
             return (STARTED,) if starts_at_rest(seg) else (STARTED, NOT_AT_REST)
@@ -359,7 +367,8 @@ class SegmentFollower:
                 self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
                 return (RESTARTED,)
             tl.truncate(seg.t0_ns)
-            events = (TRUNCATED,)
+            replaced = issued is not None and last_issued is not None and issued >= last_issued
+            events = (REPLACED,) if replaced else (TRUNCATED,)
         st = tl.state(seg.t0_ns)
         if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
                 and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):

@@ -2,8 +2,14 @@
 
 - Time: integer nanoseconds; a ROS stamp (anything with ``sec``, ``nanosec``) -> ``stamp_ns``.
 - Servo segment on ``servo/segment``: std_msgs/Float64MultiArray with ``layout.dim[0].label`` =
-  ``SEGMENT_LABEL``, ``size`` 10 and ``data`` in ``SEGMENT_FIELDS`` order (``segment_values``,
-  ``decode_segment``). The start time is split into (sec, nanosec) so it stays exact in float64.
+  ``SEGMENT_LABEL`` (version 2: ``efw_segment_v2:`` and the field names), ``size`` 17 and ``data``
+  in ``SEGMENT_FIELDS`` order (``segment_values``, ``decode_segment``): the start time, the time
+  the servo issued the segment (later pieces of a trajectory are issued ahead of their start),
+  the command γ_in(τ) = offset + Σ c_k τ^k + amplitude·sin(2πf·τ + phase) with c1..c5 (polynomial
+  trajectory pieces), the servo and its initial state. Times are split into (sec, nanosec) so
+  they stay exact in float64. Version 1 (``SEGMENT_V1_LABEL``: the bare field names, 10 values,
+  sine/hold only, no issue time; written before trajectories) is still decoded, so bags recorded
+  before analyse.
 - Joint states on ``joint_states``: sensor_msgs/JointState, the flap joint named ``FLAP_JOINT``
   unless servo_node's ``joint_name`` says otherwise (position γ, velocity γ̇).
 - Wing points: sensor_msgs/PointCloud2 with float32 fields ``POINT_FIELD_NAMES`` (x, y, z, w) at
@@ -19,19 +25,25 @@ messages is ``efw_ros.ros.messages``. No ROS import here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
 
 import numpy as np
 
 from ..core.errors import InputError
 from ..core.scenario import NS_PER_S
-from ..core.servo import FlapCommand, Servo
+from ..core.servo import MAX_DEGREE, FlapCommand, Servo
 from .topics import POINTS, SEGMENT
 
-SEGMENT_FIELDS = ("t0_sec", "t0_nanosec", "offset", "amplitude", "frequency_hz", "phase",
-                  "zeta_c", "omega_c", "gamma0", "gamma_dot0")
-SEGMENT_LABEL = ",".join(SEGMENT_FIELDS)
+#: version 1 (sine/hold only), decoded for bags recorded before version 2
+SEGMENT_V1_FIELDS = ("t0_sec", "t0_nanosec", "offset", "amplitude", "frequency_hz", "phase",
+                     "zeta_c", "omega_c", "gamma0", "gamma_dot0")
+SEGMENT_V1_LABEL = ",".join(SEGMENT_V1_FIELDS)
+#: version 2 (written): polynomial coefficients c1..c5 and the issue time added
+SEGMENT_FIELDS = ("t0_sec", "t0_nanosec", "issued_sec", "issued_nanosec", "offset", "c1", "c2", "c3", "c4", "c5",
+                  "amplitude", "frequency_hz", "phase", "zeta_c", "omega_c", "gamma0", "gamma_dot0")
+SEGMENT_VERSION_PREFIX = "efw_segment_v2:"
+SEGMENT_LABEL = SEGMENT_VERSION_PREFIX + ",".join(SEGMENT_FIELDS)
 
 #: JointState name of the flap joint (servo_node's default ``joint_name``)
 FLAP_JOINT = "flap"
@@ -51,53 +63,84 @@ def stamp_ns(stamp) -> int:
 @dataclass(frozen=True)
 class ServoSegment:
     """What ``servo/segment`` carries: from ``t0_ns`` the servo (Eq. 17) follows ``command``,
-    starting from flap angle ``gamma0`` [rad] and rate ``gamma_dot0`` [rad/s]."""
+    starting from flap angle ``gamma0`` [rad] and rate ``gamma_dot0`` [rad/s]. ``issued_ns``: the
+    servo's clock when it published the segment (t0 for a command taking effect at once, earlier
+    for the scheduled pieces of a trajectory; None in version 1); not part of equality (two
+    publications of one segment are equal)."""
 
     t0_ns: int
     command: FlapCommand
     servo: Servo
     gamma0: float
     gamma_dot0: float
+    issued_ns: Optional[int] = field(default=None, compare=False)
 
 
-def segment_values(segment) -> list:
-    """The 10 float64 values of a segment (any object with t0_ns, command, servo, gamma0,
-    gamma_dot0: a timeline Segment or a ServoSegment), in ``SEGMENT_FIELDS`` order."""
+def _split(field_name: str, t) -> list:
+    t = int(t)
+    if t < 0:
+        raise InputError(field_name, f"must be >= 0, got {t}")
+    return [float(t // NS_PER_S), float(t % NS_PER_S)]
+
+
+def _join(name: str, sec: float, nsec: float) -> int:
+    if sec < 0 or sec != int(sec) or not 0 <= nsec < NS_PER_S or nsec != int(nsec):
+        raise InputError(f"{SEGMENT}.{name}", f"{name}_sec={sec}, {name}_nanosec={nsec} is not a valid time")
+    return int(sec) * NS_PER_S + int(nsec)
+
+
+def segment_values(segment, issued_ns: Optional[int] = None) -> list:
+    """The 17 float64 values (version 2, ``SEGMENT_FIELDS`` order) of a segment (any object with
+    t0_ns, command, servo, gamma0, gamma_dot0: a timeline Segment or a ServoSegment). The issue
+    time is ``issued_ns``, else the segment's own ``issued_ns``, else its t0."""
     t0 = int(segment.t0_ns)
-    if t0 < 0:
-        raise InputError("t0_ns", f"must be >= 0, got {t0}")
+    if issued_ns is None:
+        issued_ns = getattr(segment, "issued_ns", None)
+    issued = t0 if issued_ns is None else int(issued_ns)
     c, s = segment.command, segment.servo
-    if c.coefficients:
-        raise InputError("command", "a polynomial command has no encoding in this segment layout (sine/hold only)")
-    return [float(t0 // NS_PER_S), float(t0 % NS_PER_S), float(c.offset), float(c.amplitude),
-            float(c.frequency_hz), float(c.phase), float(s.zeta_c), float(s.omega_c),
-            float(segment.gamma0), float(segment.gamma_dot0)]
+    coeffs = list(c.coefficients) + [0.0] * (MAX_DEGREE - len(c.coefficients))
+    return (_split("t0_ns", t0) + _split("issued_ns", issued) + [float(c.offset)] + [float(x) for x in coeffs]
+            + [float(c.amplitude), float(c.frequency_hz), float(c.phase), float(s.zeta_c), float(s.omega_c),
+               float(segment.gamma0), float(segment.gamma_dot0)])
 
 
-def segment_from_values(values: Sequence[float]) -> ServoSegment:
-    """Inverse of ``segment_values``; InputError names the bad field."""
+def segment_from_values(values: Sequence[float], fields: Sequence[str] = SEGMENT_FIELDS) -> ServoSegment:
+    """Inverse of ``segment_values`` (``fields``: ``SEGMENT_FIELDS``, or ``SEGMENT_V1_FIELDS`` for a
+    version-1 segment); InputError names the bad field."""
     v = [float(x) for x in values]
-    if len(v) != len(SEGMENT_FIELDS):
-        raise InputError(SEGMENT, f"expected {len(SEGMENT_FIELDS)} values, got {len(v)}")
-    for name, x in zip(SEGMENT_FIELDS, v):
+    if len(v) != len(fields):
+        raise InputError(SEGMENT, f"expected {len(fields)} values, got {len(v)}")
+    for name, x in zip(fields, v):
         if not math.isfinite(x):
             raise InputError(f"{SEGMENT}.{name}", f"must be finite, got {x}")
-    sec, nsec = v[0], v[1]
-    if sec < 0 or sec != int(sec) or not 0 <= nsec < NS_PER_S or nsec != int(nsec):
-        raise InputError(f"{SEGMENT}.t0", f"t0_sec={sec}, t0_nanosec={nsec} is not a valid time")
-    return ServoSegment(t0_ns=int(sec) * NS_PER_S + int(nsec),
-                        command=FlapCommand(offset=v[2], amplitude=v[3], frequency_hz=v[4], phase=v[5]),
-                        servo=Servo(zeta_c=v[6], omega_c=v[7]), gamma0=v[8], gamma_dot0=v[9])
+    d = dict(zip(fields, v))
+    t0 = _join("t0", d["t0_sec"], d["t0_nanosec"])
+    issued = _join("issued", d["issued_sec"], d["issued_nanosec"]) if "issued_sec" in d else None
+    coeffs = tuple(d.get(f"c{k}", 0.0) for k in range(1, MAX_DEGREE + 1))
+    try:
+        cmd = FlapCommand(offset=d["offset"], amplitude=d["amplitude"], frequency_hz=d["frequency_hz"],
+                          phase=d["phase"], coefficients=coeffs)
+        servo = Servo(zeta_c=d["zeta_c"], omega_c=d["omega_c"])
+    except InputError as exc:
+        raise InputError(f"{SEGMENT}.{exc.field}", str(exc).split(": ", 1)[-1]) from None
+    return ServoSegment(t0_ns=t0, command=cmd, servo=servo, gamma0=d["gamma0"], gamma_dot0=d["gamma_dot0"],
+                        issued_ns=issued)
+
+
+_LAYOUTS = {SEGMENT_LABEL: SEGMENT_FIELDS, SEGMENT_V1_LABEL: SEGMENT_V1_FIELDS}
 
 
 def decode_segment(msg) -> ServoSegment:
-    """ServoSegment of a ``servo/segment`` message; a foreign layout raises InputError."""
+    """ServoSegment of a ``servo/segment`` message, version 2 or 1 (told by the layout label); a
+    foreign layout raises InputError."""
     dims = list(msg.layout.dim)
-    if len(dims) != 1 or dims[0].label != SEGMENT_LABEL or int(dims[0].size) != len(SEGMENT_FIELDS):
+    fields = _LAYOUTS.get(dims[0].label) if len(dims) == 1 else None
+    if fields is None or int(dims[0].size) != len(fields):
         got = [(d.label, int(d.size)) for d in dims]
-        raise InputError(SEGMENT, f"layout.dim must be [({SEGMENT_LABEL!r}, 10)], got {got}")
+        raise InputError(SEGMENT, f"layout.dim must be [({SEGMENT_LABEL!r}, {len(SEGMENT_FIELDS)})] (or version 1 "
+                                  f"[({SEGMENT_V1_LABEL!r}, {len(SEGMENT_V1_FIELDS)})]), got {got}")
     off = int(msg.layout.data_offset)
-    return segment_from_values(list(msg.data)[off:off + len(SEGMENT_FIELDS)])
+    return segment_from_values(list(msg.data)[off:off + len(fields)], fields)
 
 
 # -- point cloud -------------------------------------------------------------------------------

@@ -41,12 +41,13 @@ def time_msg(t_ns: int):
 
 
 # -- servo segment -----------------------------------------------------------------------------
-def encode_segment(segment):
-    """std_msgs/Float64MultiArray of a segment (encoding: ``efw_ros.interfaces.wire``)."""
+def encode_segment(segment, issued_ns=None):
+    """std_msgs/Float64MultiArray of a segment, version 2 (encoding: ``efw_ros.interfaces.wire``;
+    ``issued_ns``: the publishing clock's time, default the segment's own or its t0)."""
     n = len(SEGMENT_FIELDS)
     msg = Float64MultiArray(layout=MultiArrayLayout(
         dim=[MultiArrayDimension(label=SEGMENT_LABEL, size=n, stride=n)], data_offset=0))
-    msg.data = array.array("d", segment_values(segment))
+    msg.data = array.array("d", segment_values(segment, issued_ns))
     return msg
 
 

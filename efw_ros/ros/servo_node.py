@@ -81,7 +81,7 @@ class ServoNode(Node):
         self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
         self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self._publish_segment(self._timeline.segment_at(t0))
+        self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -116,18 +116,21 @@ class ServoNode(Node):
             self.get_logger().warning(
                 f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {start} ns): "
                 f"the servo restarts at rest holding γ={tl.last.gamma0:.6g} rad")
-        self._publish_segment(tl.last)
+        self._publish_segment(tl.last, t)
         self._grid.restart(t)
 
     def _accept(self, text: str, start) -> None:
         """An accepted command: the segments ``start(t)`` makes in the core Timeline at the arrival
         time t are published (none when the command changes nothing)."""
         self.health.accept(text)
-        for seg in start(self._time()):
-            self._publish_segment(seg)
+        t = self._time()
+        for seg in start(t):
+            self._publish_segment(seg, t)
 
-    def _publish_segment(self, seg):
-        self._segment_pub.publish(encode_segment(seg))
+    def _publish_segment(self, seg, issued_ns: int):
+        """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
+        a trajectory's later pieces)."""
+        self._segment_pub.publish(encode_segment(seg, issued_ns))
         self.health.segments += 1
         self.health.command = command_text(seg.command)
 
@@ -195,8 +198,9 @@ class ServoNode(Node):
             self._max_frequency_hz = float(names["max_frequency_hz"])
         if "zeta_c" in names or "omega_c" in names:
             servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
-            for seg in self._timeline.change_servo(self._time(), servo):
-                self._publish_segment(seg)
+            t = self._time()
+            for seg in self._timeline.change_servo(t, servo):
+                self._publish_segment(seg, t)
             self.get_logger().info(f"servo changed to ζ_c={servo.zeta_c}, ω_c={servo.omega_c} rad/s: new segment")
 
 

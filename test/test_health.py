@@ -82,3 +82,11 @@ def test_servo_health():
     h.overflow(4)
     r = h.report()
     assert r.level == ERROR and dict(r.values)["command-queue overflows"] == "4"
+
+
+def test_command_text_names_holds_sines_and_trajectory_pieces():
+    from efw_ros.core.servo import FlapCommand
+    from efw_ros.interfaces.health import command_text
+    assert command_text(FlapCommand.hold(0.1)) == "hold 0.1 rad"
+    assert command_text(FlapCommand.sine(0.3, 2.0, phase=0.5)) == "sine 0.3 rad at 2 Hz, offset 0 rad, phase 0.5 rad"
+    assert command_text(FlapCommand.polynomial([0.25, 1.0, 0.0, -2.0])) == "polynomial of degree 3 from 0.25 rad"

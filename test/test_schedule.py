@@ -6,11 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from scipy.interpolate import BPoly
 
 from efw_ros.core.errors import InputError
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.timeline import REPLACED, TRUNCATED, SegmentFollower, Timeline
-from efw_ros.core.trajectory import trajectory_pieces
+from efw_ros.core.trajectory import schedule_trajectory, trajectory_pieces, trajectory_start
 from efw_ros.interfaces.wire import ServoSegment
 
 F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33])
@@ -97,3 +99,86 @@ def test_change_servo_resolves_the_scheduled_pieces_with_the_new_servo():
     t = np.arange(0, 1000 * MS, MS, dtype=np.int64)
     np.testing.assert_allclose(tl.state(t).gamma, ref.state(t).gamma, rtol=0, atol=1e-15)
     np.testing.assert_allclose(tl.state(t).eta, ref.state(t).eta, rtol=0, atol=1e-15)
+
+
+def test_trajectory_start_rules():
+    assert trajectory_start(0, 5 * MS) == (5 * MS, False)          # stamp zero: at arrival
+    assert trajectory_start(9 * MS, 5 * MS) == (9 * MS, False)     # future: then
+    assert trajectory_start(5 * MS, 5 * MS) == (5 * MS, False)
+    assert trajectory_start(2 * MS, 5 * MS) == (5 * MS, True)      # past: at arrival, warn
+    assert trajectory_start(-1, 5 * MS) == (5 * MS, True)         # a negative stamp is a past one
+
+
+@pytest.mark.parametrize("servo,zeta", [(Servo(1.0, 6.0), 0.07), (Servo(0.5, float(OMEGA[0])), 0.07),
+                                        (Servo(1.0, float(OMEGA[1])), np.array([0.07, 1.0, 0.07, 0.07, 0.07]))],
+                         ids=["ζ_c = 1", "ω_c = ω_1", "ζ_c = 1, ω_c = ω_2, ζ_2 = 1 (fourfold pole)"])
+def test_degenerate_servos_follow_a_replaced_quintic_trajectory_exactly(servo, zeta):
+    """schedule_trajectory (what servo_node calls) on the modes: a quintic trajectory from a
+    running sine, replaced at 0.23 s by a second one; γ within 1e-9 rad and every η within 1e-8
+    of its peak of DOP853 (rtol 1e-12) driven by the same splines (scipy BPoly) knot to knot."""
+    tl = Timeline(servo, OMEGA, zeta, GIM, initial_command=FlapCommand.sine(0.1, 2.0))
+    w = 2 * np.pi * 3.0
+    t1 = np.arange(1, 9) * 0.05
+    p1, v1, a1 = 0.3 * np.sin(w * t1), 0.3 * w * np.cos(w * t1), -0.3 * w * w * np.sin(w * t1)
+    t2 = np.array([0.04, 0.1, 0.2])
+    p2, v2, a2 = np.array([0.1, -0.1, 0.05]), np.array([1.0, -0.5, 0.0]), np.array([0.0, 5.0, 0.0])
+    s1, s2 = 100 * MS, 230 * MS
+    schedule_trajectory(tl, s1, t1, p1, v1, a1, max_angle=1.0, max_scheduled=20)
+    schedule_trajectory(tl, s2, t2, p2, v2, a2, max_angle=1.0)
+    # the references: the sine's value, rate and acceleration at s1; spline 1's at s2
+    g1 = [0.1 * math.sin(2 * np.pi * 2.0 * 0.1), 0.1 * 4 * np.pi * math.cos(2 * np.pi * 2.0 * 0.1),
+          -0.1 * (4 * np.pi) ** 2 * math.sin(2 * np.pi * 2.0 * 0.1)]
+    k1 = np.concatenate([[0.0], t1])
+    b1 = BPoly.from_derivatives(k1, np.column_stack([np.concatenate([[g1[0]], p1]), np.concatenate([[g1[1]], v1]),
+                                                     np.concatenate([[g1[2]], a1])]))
+    d = 0.13
+    g2 = [float(b1(d)), float(b1.derivative()(d)), float(b1.derivative(2)(d))]
+    k2 = np.concatenate([[0.0], t2])
+    b2 = BPoly.from_derivatives(k2, np.column_stack([np.concatenate([[g2[0]], p2]), np.concatenate([[g2[1]], v2]),
+                                                     np.concatenate([[g2[2]], a2])]))
+
+    def gin(t):
+        if t < 0.1:
+            return 0.1 * math.sin(2 * np.pi * 2.0 * t)
+        if t < 0.23:
+            return float(b1(t - 0.1))
+        return float(b2(min(t - 0.23, k2[-1])))
+    n, zc, wc = OMEGA.size, servo.zeta_c, servo.omega_c
+    z = np.broadcast_to(np.asarray(zeta, float), (n,))
+
+    def rhs(t, x):
+        gdd = wc * wc * (gin(t) - x[0]) - 2 * zc * wc * x[1]
+        return np.concatenate([[x[1], gdd], x[2 + n:], -OMEGA ** 2 * x[2:2 + n] - 2 * z * OMEGA * x[2 + n:] + GIM * gdd])
+    scale = np.concatenate([[0.5, 5.0], 1e-3 / (1 + OMEGA / 20.0) ** 2, 1e-1 / (1 + OMEGA / 20.0)])
+    edges = np.unique(np.concatenate([[0.0], 0.1 + k1[0.1 + k1 < 0.23], 0.23 + k2, [0.6]]))
+    x = np.zeros(2 + 2 * n)
+    mine, refs = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        tt = np.linspace(a, b, 6)
+        sol = solve_ivp(lambda s_, y: rhs(s_, y * scale) / scale, (a, b), x / scale, method="DOP853", rtol=1e-12,
+                        atol=1e-14, t_eval=tt)
+        y = sol.y * scale[:, None]
+        x = y[:, -1]
+        refs.append(y[:, :-1])
+        st = tl.state(np.round(tt[:-1] * 1e9).astype(np.int64))
+        mine.append(np.vstack([st.gamma, st.gamma_dot, st.eta, st.eta_dot]))
+    mine, refs = np.hstack(mine), np.hstack(refs)
+    assert np.abs(mine[0] - refs[0]).max() <= 1e-9
+    peak = np.abs(refs[2:2 + n]).max(axis=1)
+    err = np.abs(mine[2:2 + n] - refs[2:2 + n]).max(axis=1)
+    assert np.all(err <= 1e-8 * peak), err / peak
+
+
+def test_schedule_trajectory_rejects_and_leaves_the_timeline_unchanged():
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM)
+    schedule_trajectory(tl, 100 * MS, [0.1, 0.2], [0.1, 0.2])
+    before = tl.segments
+    for kw in (dict(time_from_start=[0.1, 0.1], positions=[0.1, 0.2]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, 2.0]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, math.nan]),
+               dict(time_from_start=[0.1, 0.2, 0.3], positions=[0.1, 0.2, 0.3], max_points=2),
+               dict(time_from_start=np.arange(1, 30) * 0.01, positions=np.zeros(29), max_scheduled=10)):
+        kw.setdefault("max_angle", 1.0)
+        with pytest.raises(InputError):
+            schedule_trajectory(tl, 120 * MS, **kw)
+        assert tl.segments == before

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 from typing import List, Optional, Sequence, Tuple
 
-from .errors import InputError, require_finite
+from .errors import InputError, require_finite, require_ns
 from .scenario import seconds_to_ns
 from .servo import FlapCommand
+from .timeline import NS
 
 #: the default bound on the number of points of one trajectory
 MAX_POINTS = 1000
@@ -119,3 +120,43 @@ def trajectory_pieces(time_from_start: Sequence[float], positions: Sequence[floa
     out.append((t_ns[-1], FlapCommand.hold(pos[-1])))
     return out
 
+
+
+def trajectory_start(stamp_ns: int, arrival_ns: int) -> Tuple[int, bool]:
+    """When a trajectory with ``header.stamp`` = ``stamp_ns`` received at ``arrival_ns`` starts,
+    and whether its stamp was in the past: stamp 0 → at arrival; a stamp at or after the arrival →
+    then (its pieces are scheduled ahead); a past stamp → at arrival, (arrival, True) for the
+    caller to warn (the JTC convention)."""
+    stamp, arrival = require_ns("stamp_ns", stamp_ns), require_ns("arrival_ns", arrival_ns)
+    if stamp == 0:
+        return arrival, False
+    if stamp >= arrival:
+        return stamp, False
+    return arrival, True
+
+
+def schedule_trajectory(timeline, t_ns: int, time_from_start: Sequence[float], positions: Sequence[float],
+                        velocities: Optional[Sequence[float]] = None, accelerations: Optional[Sequence[float]] = None,
+                        *, max_angle: Optional[float] = None, max_points: int = MAX_POINTS,
+                        max_scheduled: Optional[int] = None, after_ns: Optional[int] = None) -> list:
+    """Start a trajectory at ``t_ns`` on a ``Timeline``: its pieces (``trajectory_pieces``) from the
+    input's value, rate and acceleration at ``t_ns`` (of the command in force there: the rest of a
+    running trajectory, a hold, a sine), replacing everything scheduled from ``t_ns`` on
+    (``Timeline.schedule``); the new segments are returned. ``max_scheduled`` bounds the segments
+    that would then start after ``after_ns`` (default ``t_ns``: the caller's now), so a timeline
+    that keeps a bounded history never drops a segment still to come. Every check comes first:
+    on InputError the timeline is unchanged."""
+    t_ns = require_ns("t_ns", t_ns)
+    running = timeline.segment_at(t_ns)
+    c, tau = running.command, (t_ns - running.t0_ns) * NS
+    pieces = trajectory_pieces(time_from_start, positions, velocities, accelerations,
+                               current_angle=float(c.angle(tau)), current_rate=float(c.rate(tau)),
+                               current_acceleration=float(c.acceleration(tau)), max_angle=max_angle,
+                               max_points=max_points)
+    if max_scheduled is not None:
+        after = t_ns if after_ns is None else require_ns("after_ns", after_ns)
+        kept = timeline.scheduled_after(after) - timeline.scheduled_after(t_ns - 1)   # start in (after, t_ns)
+        ahead = kept + sum(1 for off, _ in pieces if t_ns + off > after)
+        if ahead > max_scheduled:
+            raise InputError("points", f"{ahead} segments would be scheduled ahead, more than {max_scheduled}")
+    return timeline.schedule(t_ns, pieces)

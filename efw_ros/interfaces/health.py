@@ -99,6 +99,8 @@ def servo_level(*, rejected: int, overflows: int, unpublished: int) -> Tuple[int
 def command_text(command) -> str:
     """A FlapCommand in words, SI units: 'hold 0.1 rad' or 'sine 0.3 rad at 2 Hz, offset 0 rad,
     phase 0 rad'."""
+    if command.coefficients:
+        return f"polynomial of degree {command.degree} from {command.offset:.6g} rad"
     if command.is_constant:
         return f"hold {command.constant_value:.6g} rad"
     return (f"sine {command.amplitude:.6g} rad at {command.frequency_hz:.6g} Hz, offset {command.offset:.6g} rad, "

@@ -15,6 +15,7 @@ HINGE_WRENCH = "wing/hinge_wrench"   # wing_node ->: the hinge's wrench on the w
 MESH = "wing/mesh"                   # wing_node ->: the deformed surface (Marker TRIANGLE_LIST)
 ANGLE_CMD = "flap_angle_cmd"         # -> servo_node: hold at this flap angle [rad]
 SINE_CMD = "flap_sine_cmd"           # -> servo_node: [amplitude_rad, frequency_hz(, offset_rad)]
+JOINT_TRAJECTORY = "joint_trajectory"  # -> servo_node: trajectory_msgs/JointTrajectory of the flap joint
 DIAGNOSTICS = "/diagnostics"         # both nodes ->: DiagnosticArray at 1 Hz (absolute name)
 
 EFW_TOPICS: Dict[str, str] = {

@@ -143,6 +143,59 @@ def decode_segment(msg) -> ServoSegment:
     return segment_from_values(list(msg.data)[off:off + len(fields)], fields)
 
 
+# -- joint trajectory --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointTrajectoryCommand:
+    """The flap joint's part of a trajectory_msgs/JointTrajectory: ``stamp_ns`` (header.stamp,
+    0: start at arrival), per point ``time_from_start`` [s] and ``positions`` [rad],
+    ``velocities`` [rad/s] and ``accelerations`` [rad/s²] (None when the points carry none).
+    The values are as received; ``trajectory.trajectory_pieces`` validates them."""
+
+    stamp_ns: int
+    time_from_start: tuple
+    positions: tuple
+    velocities: Optional[tuple]
+    accelerations: Optional[tuple]
+
+
+def decode_joint_trajectory(msg, joint_name: str, max_points: int) -> JointTrajectoryCommand:
+    """The entry of ``joint_name`` in a JointTrajectory (rclpy or rosbags message). InputError
+    when ``joint_names`` lacks it (or has it twice), there are no points or more than
+    ``max_points``, a point's positions/velocities/accelerations do not have one value per joint
+    (velocities and accelerations may be empty, for every point or none), or a time is not a
+    valid Duration. Other joints are ignored."""
+    names = [str(n) for n in msg.joint_names]
+    if names.count(joint_name) != 1:
+        raise InputError("joint_names", f"must contain {joint_name!r} once, got {names}")
+    j, n_j = names.index(joint_name), len(names)
+    points = list(msg.points)
+    if not points:
+        raise InputError("points", "a trajectory needs at least one point")
+    if len(points) > max_points:
+        raise InputError("points", f"{len(points)} points, more than max_trajectory_points = {max_points}")
+    times, pos, vel, acc = [], [], [], []
+    given = {}
+    for i, pt in enumerate(points):
+        p, v, a = list(pt.positions), list(pt.velocities), list(pt.accelerations)
+        if len(p) != n_j:
+            raise InputError(f"points[{i}].positions", f"{len(p)} values for {n_j} joint names")
+        for name, arr, store in (("velocities", v, vel), ("accelerations", a, acc)):
+            if len(arr) not in (0, n_j):
+                raise InputError(f"points[{i}].{name}", f"{len(arr)} values for {n_j} joint names (or none)")
+            if given.setdefault(name, bool(arr)) != bool(arr):
+                raise InputError(f"points[{i}].{name}", "given for some points only: all points or none")
+            if arr:
+                store.append(float(arr[j]))
+        d = pt.time_from_start
+        sec, nsec = int(d.sec), int(d.nanosec)
+        if not 0 <= nsec < NS_PER_S:
+            raise InputError(f"points[{i}].time_from_start", f"nanosec {nsec} out of [0, 1e9)")
+        times.append((sec * NS_PER_S + nsec) * 1e-9)
+        pos.append(float(p[j]))
+    return JointTrajectoryCommand(stamp_ns(msg.header.stamp), tuple(times), tuple(pos),
+                                  tuple(vel) if vel else None, tuple(acc) if acc else None)
+
+
 # -- point cloud -------------------------------------------------------------------------------
 def cloud_array(msg) -> np.ndarray:
     """(n, 4) float64 array of x, y, z, w from a PointCloud2 in the layout above (module docstring)."""

@@ -6,8 +6,11 @@ from __future__ import annotations
 import math
 
 #: segments each node's Timeline keeps (servo_node and wing_node alike): late samples (0.25 s of
-#: SampleGrid catch-up) and a clock jump back are evaluated from them
-HISTORY = 512
+#: SampleGrid catch-up) and a clock jump back are evaluated from them, and a trajectory's pieces
+#: scheduled ahead are kept with them (at most ``MAX_SCHEDULED``, so the oldest dropped is past)
+HISTORY = 2048
+#: segments servo_node schedules ahead at most (trajectory pieces not begun yet): half the history
+MAX_SCHEDULED = HISTORY // 2
 
 class SampleGrid:
     """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].

@@ -20,16 +20,18 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import InputError
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
+from ..core.trajectory import MAX_POINTS, schedule_trajectory, trajectory_start
 from ..interfaces import topics
 from ..interfaces.health import ServoHealth, command_text
-from ..interfaces.wire import FLAP_JOINT
+from ..interfaces.wire import FLAP_JOINT, decode_joint_trajectory
 from .messages import diagnostic_array, encode_segment, joint_state
 from .parameters import declare
-from .publication import HISTORY, sample_grid
+from .publication import HISTORY, MAX_SCHEDULED, sample_grid
 from .qos import diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
 
@@ -51,6 +53,9 @@ class ServoNode(Node):
                                  low=0.0, high=math.pi)
         p["max_frequency_hz"] = declare(self, "max_frequency_hz", 20.0,
                                         "largest accepted sine frequency [Hz] (live)", low=0.0, high=1000.0)
+        p["max_trajectory_points"] = declare(self, "max_trajectory_points", MAX_POINTS,
+                                             "largest accepted number of points of a joint_trajectory (live)",
+                                             low=1, high=MAX_POINTS)
         p["initial_angle"] = declare(self, "initial_angle", 0.0, "flap angle held at start, at rest [rad] (restart)",
                                      low=-math.pi, high=math.pi, read_only=True)
         p["joint_name"] = declare(self, "joint_name", FLAP_JOINT, "JointState name of the flap joint (restart)",
@@ -59,6 +64,7 @@ class ServoNode(Node):
                                        low=0.1, high=10000.0, read_only=True)
         self._max_angle = p["max_angle"]
         self._max_frequency_hz = p["max_frequency_hz"]
+        self._max_points = p["max_trajectory_points"]
         self._joint_name = p["joint_name"]
         if not p["joint_name"]:
             raise InputError("joint_name", "must not be empty")
@@ -80,6 +86,7 @@ class ServoNode(Node):
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
         self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
         self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
+        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory, COMMAND_DEPTH)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -119,12 +126,17 @@ class ServoNode(Node):
         self._publish_segment(tl.last, t)
         self._grid.restart(t)
 
-    def _accept(self, text: str, start) -> None:
-        """An accepted command: the segments ``start(t)`` makes in the core Timeline at the arrival
-        time t are published (none when the command changes nothing)."""
-        self.health.accept(text)
+    def _accept(self, topic: str, text: str, start) -> None:
+        """A command: the segments ``start(t)`` makes in the core Timeline at the arrival time t are
+        published (none when the command changes nothing); an InputError from the core's checks
+        rejects it (the Timeline is then unchanged)."""
         t = self._time()
-        for seg in start(t):
+        try:
+            segs = start(t)
+        except InputError as exc:
+            return self._reject(topic, str(exc))
+        self.health.accept(text)
+        for seg in segs:
             self._publish_segment(seg, t)
 
     def _publish_segment(self, seg, issued_ns: int):
@@ -161,7 +173,7 @@ class ServoNode(Node):
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
         cmd = FlapCommand.hold(a)
-        self._accept(command_text(cmd), lambda t: [self._timeline.replace(t, cmd)])
+        self._accept(topics.ANGLE_CMD, command_text(cmd), lambda t: [self._timeline.replace(t, cmd)])
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -185,7 +197,33 @@ class ServoNode(Node):
             seg = self._timeline.sine(t, amplitude, frequency_hz, offset)
             return [] if seg is None else [seg]
 
-        self._accept(command_text(FlapCommand.sine(amplitude, frequency_hz, offset=offset)), start)
+        self._accept(topics.SINE_CMD, command_text(FlapCommand.sine(amplitude, frequency_hz, offset=offset)), start)
+
+    def _on_trajectory(self, msg):
+        """A JointTrajectory (ros2_control's convention): decoded (``wire.decode_joint_trajectory``),
+        started at its stamp or at arrival (``trajectory.trajectory_start``), its pieces scheduled
+        ahead and all published now (``trajectory.schedule_trajectory``, replacing what was
+        scheduled from its start); any bad value rejects it whole."""
+        try:
+            traj = decode_joint_trajectory(msg, self._joint_name, self._max_points)
+        except InputError as exc:
+            return self._reject(topics.JOINT_TRAJECTORY, str(exc))
+        late = []
+
+        def start(t):
+            t_start, past = trajectory_start(traj.stamp_ns, t)
+            segs = schedule_trajectory(self._timeline, t_start, traj.time_from_start, traj.positions, traj.velocities,
+                                       traj.accelerations, max_angle=self._max_angle, max_points=self._max_points,
+                                       max_scheduled=MAX_SCHEDULED, after_ns=t)
+            if past:
+                late.append(t - traj.stamp_ns)
+            return segs
+
+        n = len(traj.positions)
+        self._accept(topics.JOINT_TRAJECTORY, f"trajectory of {n} point{'s' if n > 1 else ''}", start)
+        if late:
+            self.get_logger().warning(f"{topics.JOINT_TRAJECTORY}: header.stamp is {late[0] * 1e-9:.6g} s in the past: "
+                                      "started at arrival instead")
 
     # -- live parameters -----------------------------------------------------------------------
     def _apply_parameters(self, params):
@@ -196,6 +234,8 @@ class ServoNode(Node):
             self._max_angle = float(names["max_angle"])
         if "max_frequency_hz" in names:
             self._max_frequency_hz = float(names["max_frequency_hz"])
+        if "max_trajectory_points" in names:
+            self._max_points = int(names["max_trajectory_points"])
         if "zeta_c" in names or "omega_c" in names:
             servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
             t = self._time()

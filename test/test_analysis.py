@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from efw_ros.analysis.bag import read_bag
 from efw_ros.analysis.figures import MAX_GIF_FRAMES
-from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate
+from efw_ros.analysis.reevaluation import POINT_TOL, reevaluate, unique_segments
 from efw_ros.analysis.report import analyze
 from efw_ros.core.hinge import HingeLoads
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement, wrench_mirror
@@ -22,8 +22,10 @@ from efw_ros.core.model_sources import modal_model_for
 from efw_ros.core.response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT
 from efw_ros.core.scenario import Scenario
 from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import Timeline
+from efw_ros.core.trajectory import Trajectory
 from efw_ros.core.wing_config import load_wing_config
-from efw_ros.interfaces.wire import SEGMENT_LABEL, segment_values
+from efw_ros.interfaces.wire import SEGMENT_LABEL, ServoSegment, segment_values
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -69,7 +71,7 @@ def segment_message(s, version=2):
 
 
 def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, topics=None, stale=None,
-              joints=("flap",), wings=None, wrench=False, perturb_wrench=None, segment_version=2):
+              joints=("flap",), wings=None, wrench=False, perturb_wrench=None, segment_version=2, scenario=None):
     """The scenario as the nodes would publish it: the servo's initial hold 0.5 s before the
     first command, segments, joint_states at 200 Hz, wing/points and modal_state at 100 Hz.
     ``stale`` [s]: the cloud and modal state that long after the hold command are evaluated from the
@@ -77,15 +79,22 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     ``joints``: the joint_states names; the flap angle goes into the last one, 9.0 into the others.
     ``wings``: [(namespace, side)] for several wings of the same commands (default [(ns, 'right')]);
     ``wrench``: wing/hinge_wrench too, stamped like the clouds (HingeLoads × the side's mirror);
-    ``segment_version``: the servo/segment encoding (1: a bag recorded before version 2)."""
-    tl = SCENARIO.timeline(model, t0_ns=T0)
+    ``segment_version``: the servo/segment encoding (1: a bag recorded before version 2);
+    ``scenario``: another scenario (trajectory steps too): its segments as servo_node publishes
+    them (``servo_publications``: a trajectory's pieces all at its start, replaced ones included)."""
+    sc = SCENARIO if scenario is None else scenario
+    tl = sc.timeline(model, t0_ns=T0)
     segs = tl.segments
-    hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), SCENARIO.servo, 0.0, 0.0)
-    seg_list = [hold0] + segs     # the initial hold at rest, then the two commands
+    hold0 = SimpleSeg(T0 - 500_000_000, FlapCommand.hold(0.0), sc.servo, 0.0, 0.0)
+    if scenario is None:
+        published = [(s, s.t0_ns) for s in [hold0] + segs]   # the initial hold at rest, then the two commands
+    else:
+        published = [(hold0, hold0.t0_ns)] + servo_publications(scenario, T0)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     msgs = []
-    for s in seg_list:
-        msgs.append(("servo/segment", s.t0_ns + 1000, segment_message(s, segment_version)))
+    for s, issued in published:
+        seg = ServoSegment(s.t0_ns, s.command, s.servo, s.gamma0, s.gamma_dot0, issued_ns=issued)
+        msgs.append(("servo/segment", issued + 1000, segment_message(seg, segment_version)))
     tj = np.arange(T0 - 400_000_000, T0 + int(t_end * 1e9), 5_000_000, dtype=np.int64)
     st = tl.state(np.clip(tj, T0, None))
     for k, t in enumerate(tj):
@@ -156,6 +165,20 @@ def write_bag(path, model, *, storage="mcap", ns="", t_end=1.6, perturb=None, to
     return tl, tp, w
 
 
+def servo_publications(scenario, t0_ns):
+    """[(segment, issued_ns)] servo_node publishes for the scenario's commands played at
+    t0_ns + t: each command's segments at its time, a trajectory's pieces all then (a later
+    command replaces the rest, but they were published)."""
+    e = np.zeros(0)
+    tl = Timeline(scenario.servo, e, e, e, t0_ns=t0_ns, gamma0=scenario.initial_angle)
+    out = []
+    for t, cmd in scenario.commands:
+        tn = t0_ns + int(round(t * 1e9))
+        segs = cmd.schedule(tl, tn) if isinstance(cmd, Trajectory) else [tl.replace(tn, cmd)]
+        out += [(s, tn) for s in segs]
+    return out
+
+
 class SimpleSeg:
     def __init__(self, t0_ns, command, servo, gamma0, gamma_dot0):
         self.t0_ns, self.command, self.servo, self.gamma0, self.gamma_dot0 = t0_ns, command, servo, gamma0, gamma_dot0
@@ -201,7 +224,7 @@ def test_analysis_of_a_synthetic_bag(tmp_path, small_wing, storage, ns, version)
     assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
     assert a.recording.counts[f"{ns}/wing/points"] == tp.size
     assert [s.t0_ns for s in a.segments] == [T0 - 500_000_000, T0, T0 + 800_000_000]
-    assert all((s.issued_ns is None) == (version == 1) for s in a.segments)
+    assert all((s.issued_ns is None) == (version == 1) for s in unique_segments(a.recording))
 
 
 def test_the_flap_joint_is_found_by_its_configured_name(tmp_path, small_wing):
@@ -360,3 +383,32 @@ def test_a_wrong_or_early_recorded_wrench_is_found(tmp_path, small_wing):
     r = reevaluate(read_bag(stale), model)
     assert r.hinge_moment > 1e-6                       # it differs from the final history
     assert r.n_extrapolated_wrench == 1 and r.n_unexplained == 0 and r.hinge_moment_settled < 1e-12
+
+
+TRAJ_SCENARIO = Scenario(Servo(0.5, 6.0), 0.0, (
+    (0.0, FlapCommand.sine(math.radians(15.0), 2.0)),
+    (0.3, Trajectory((0.1, 0.3, 0.5, 0.9), tuple(np.radians([20.0, -10.0, 5.0, 0.0])),
+                     tuple(np.radians([0.0, -60.0, 20.0, 0.0])), (0.0, 0.0, 0.0, 0.0))),
+    (0.7, FlapCommand.hold(math.radians(3.0)))))
+
+
+def test_a_bag_with_trajectory_segments_is_analysed(tmp_path, small_wing):
+    """Version-2 segments of a quintic trajectory whose rest (two pieces and the hold) a hold
+    replaced: the replay orders them by issue time and truncates at the hold exactly, so the
+    recorded clouds and modal states re-evaluate to rounding and the report lists the segments
+    in force only."""
+    wing, model, cache = small_wing
+    bag = tmp_path / "bag"
+    tl, tp, w = write_bag(bag, model, scenario=TRAJ_SCENARIO)
+    rec = read_bag(bag)
+    assert len(rec.segments) == 1 + 1 + 5 + 1           # initial hold, sine, 5 pieces, hold
+    a = analyze(bag, tmp_path / "out", model, gif=False)
+    assert a.reevaluation.gamma < 1e-12 and a.reevaluation.eta_rel < 1e-10
+    assert a.reevaluation.points_xyz < 1e-7 and a.reevaluation.points_w < 1e-8
+    assert a.reevaluation.resynchronised == 0
+    assert a.reevaluation.n_extrapolated == 0 and a.reevaluation.n_unexplained == 0
+    t0s = [T0 - 500_000_000, T0, T0 + 300_000_000, T0 + 400_000_000, T0 + 600_000_000, T0 + 700_000_000]
+    assert [s.t0_ns for s in a.segments] == t0s
+    assert [s.command.degree for s in a.segments] == [0, 0, 5, 5, 5, 0]
+    rep = (tmp_path / "out" / "report.md").read_text()
+    assert rep.count("polynomial of degree 5") == 3

@@ -134,3 +134,72 @@ def test_bad_scenario_file_subprocess(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "commands[1].t" in r.stderr
+
+
+TRAJ_SCENARIO = """servo: {zeta_c: 1.0, omega_c: 8.0}
+initial_angle_deg: 2.0
+commands:
+  - {t: 0.0, sine: {amplitude_deg: 10, frequency_hz: 1.5}}
+  - t: 0.4
+    trajectory:
+      time_from_start: [0.2, 0.5, 0.9]
+      positions_deg: [20, -15, 5]
+      velocities_deg: [0, -40, 0]
+      accelerations_deg: [0, 0, 0]
+  - t: 1.0
+    trajectory:
+      time_from_start: [0.1, 0.3]
+      positions: [0.05, 0.1]
+  - {t: 1.6, hold: {angle_deg: 1}}
+"""
+
+
+def test_trajectory_scenario_csv_against_dop853(tmp_path):
+    """A sine, a quintic trajectory from its state at 0.4 s replaced at 1.0 s by a linear one (from
+    the quintic's value there), a hold: efw response's γ and η_1..3 (critically damped servo)
+    against DOP853 driven by the same splines built here with scipy."""
+    from scipy.interpolate import BPoly
+    scen = tmp_path / "traj.yaml"
+    scen.write_text(TRAJ_SCENARIO)
+    out = tmp_path / "out.csv"
+    assert main(["response", "--modes", MODES, "--scenario", str(scen), "--t-end", "2.5", "--dt", "0.001",
+                 "--n-modes", "3", "--csv", str(out)]) == 0
+    header, data = read_csv(out)
+    g0, a, w = math.radians(2.0), math.radians(10), 2 * math.pi * 1.5
+    s = [a * math.sin(w * 0.4), a * w * math.cos(w * 0.4), -a * w * w * math.sin(w * 0.4)]
+    k1 = np.array([0.0, 0.2, 0.5, 0.9])
+    q = BPoly.from_derivatives(k1, np.column_stack([[s[0]] + list(np.radians([20, -15, 5])),
+                                                    [s[1]] + list(np.radians([0, -40, 0])), [s[2], 0, 0, 0]]))
+    k2 = np.array([0.0, 0.1, 0.3])
+    p2 = np.array([float(q(0.6)), 0.05, 0.1])
+
+    def gin(t):
+        if t < 0.4:
+            return a * math.sin(w * t)
+        if t < 1.0:
+            return float(q(t - 0.4))
+        if t < 1.6:
+            return float(np.interp(t - 1.0, k2, p2))
+        return math.radians(1)
+    f = np.array([2.56, 6.81, 16.57])
+    gim = np.array([0.1837, -0.0334, -0.0178])
+    om, zr, zc, wc, n = 2 * math.pi * f, 0.07, 1.0, 8.0, 3
+
+    def rhs(t, x):
+        gdd = wc * wc * (gin(t) - x[0]) - 2 * zc * wc * x[1]
+        return np.concatenate([[x[1], gdd], x[2 + n:], -om ** 2 * x[2:2 + n] - 2 * zr * om * x[2 + n:] + gim * gdd])
+    scale = np.concatenate([[1, 3], np.full(n, 1e-2), np.full(n, 1e-1)])
+    edges = [0.0, 0.4, 0.6, 0.9, 1.0, 1.1, 1.3, 1.6, 2.5]
+    x = np.array([g0, 0, 0, 0, 0, 0, 0, 0])
+    t = data[:, 0]
+    ref = np.full((2 + 2 * n, t.size), np.nan)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sol = solve_ivp(lambda tt, z: rhs(tt, z * scale) / scale, (lo, hi), x / scale, method="DOP853", rtol=1e-12,
+                        atol=1e-15, dense_output=True)
+        sel = (t >= lo - 1e-12) & (t <= hi + 1e-12)
+        ref[:, sel] = sol.sol(t[sel]) * scale[:, None]
+        x = sol.y[:, -1] * scale
+    assert header[:7] == ["t", "gamma", "gamma_dot", "gamma_ddot", "eta_1", "eta_2", "eta_3"]
+    assert np.abs(data[:, 1] - ref[0]).max() <= 1e-9
+    peak = np.abs(ref[2:5]).max(axis=1)
+    assert np.all(np.abs(data[:, 4:7].T - ref[2:5]).max(axis=1) <= 1e-8 * peak)

@@ -72,6 +72,55 @@ def test_plays_the_scenario_on_time_and_exits_0(tmp_path):
         assert "scenario done" in log
 
 
+TRAJ = """servo: {zeta_c: 0.5, omega_c: 6.0}
+commands:
+  - t: 0.0
+    trajectory:
+      time_from_start: [0.2, 0.45, 0.7]
+      positions_deg: [15, -10, 0]
+      velocities_deg: [0, -30, 0]
+  - {t: 1.0, hold: {angle_deg: 2.0}}
+"""
+
+
+def test_trajectory_steps_play_as_joint_trajectory_and_the_servo_makes_the_scenario_pieces(tmp_path):
+    """command_player -> servo_node (both processes): the trajectory step goes out as one
+    JointTrajectory (joint 'flap', stamp 0, the points in radians, integer-ns times), and the servo's
+    segments are the scenario's own pieces (Scenario.pieces): the same commands, the same offsets."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory
+
+    from efw_ros.interfaces.wire import decode_segment
+    path = tmp_path / "traj.yaml"
+    path.write_text(TRAJ)
+    sc = load_scenario(path)
+    msgs = command_messages(sc)
+    assert [(t, topic) for t, topic, _ in msgs] == [(0, "joint_trajectory"), (1_000_000_000, ANGLE_CMD)]
+    assert msgs[0][2] is sc.commands[0][1]
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with RosHarness("player_traj") as h, NodeProcess("efw_ros.ros.servo_node") as servo:
+        trajs = h.subscribe("joint_trajectory", JointTrajectory, 10)
+        h.subscribe(ANGLE_CMD, Float64, 10)             # so that the player waits for both of us
+        segs = h.subscribe("servo/segment", Float64MultiArray, qos)
+        assert h.wait_for(lambda: len(segs) >= 1, 30), servo.output()
+        with NodeProcess("efw_ros.ros.command_player", {"scenario": str(path), "wait_for_subscribers": 20.0,
+                                                        "min_subscribers": 2}) as p:
+            assert p.wait(60) == 0, p.output()
+        assert h.wait_for(lambda: len(trajs) == 1 and len(segs) >= 6, 10), (len(trajs), len(segs), servo.output())
+        (m,) = trajs.messages
+        assert list(m.joint_names) == ["flap"] and (m.header.stamp.sec, m.header.stamp.nanosec) == (0, 0)
+        assert [list(pt.positions) for pt in m.points] == [[math.radians(15)], [math.radians(-10)], [0.0]]
+        assert [list(pt.velocities) for pt in m.points] == [[0.0], [math.radians(-30)], [0.0]]
+        assert [(pt.time_from_start.sec, pt.time_from_start.nanosec) for pt in m.points] == [
+            (0, 200_000_000), (0, 450_000_000), (0, 700_000_000)]
+        assert all(len(pt.accelerations) == 0 for pt in m.points)
+        got = [decode_segment(x) for x in segs.messages][1:]
+        want = sc.pieces()          # the trajectory at t = 0 replaced the scenario's initial hold
+        assert [s.command for s in got] == [c for _, c in want]
+        assert [s.t0_ns - got[0].t0_ns for s in got[:4]] == [t for t, _ in want[:4]]
+        assert "Traceback" not in servo.output()
+
+
 def test_start_time_parameter(tmp_path):
     path = tmp_path / "one.yaml"
     path.write_text("servo: {zeta_c: 0.5, omega_c: 6.0}\ncommands:\n  - {t: 0.2, hold: {angle_deg: 2.0}}\n")

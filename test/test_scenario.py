@@ -78,6 +78,20 @@ BASE = {"servo": {"zeta_c": 0.5, "omega_c": 6.0}, "commands": [{"t": 0.0, "hold"
     ({"commands": [{"t": 0, "sine": {"amplitude_deg": 30, "frequency_hz": 1, "freq": 2}}]}, "commands[0].sine.freq"),
     ({"modal_damping": 1.5}, "modal_damping"),
     ({"t_end": -1}, "t_end"),
+    ({"commands": [{"t": 0, "trajectory": {"positions_deg": [1, 2]}}]}, "commands[0].trajectory.time_from_start"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1, 0.2]}}]}, "commands[0].trajectory.positions_deg"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1, 0.2], "positions": [0.1, 0.2],
+                                           "positions_deg": [1, 2]}}]}, "commands[0].trajectory.positions"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.2, 0.1], "positions": [0.1, 0.2]}}]},
+     "commands[0].trajectory.time_from_start[1]"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1, 0.2], "positions": [0.1]}}]},
+     "commands[0].trajectory.positions"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1, 0.2], "positions_deg": [1, "x"]}}]},
+     "commands[0].trajectory.positions_deg[1]"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1], "positions": [0.1],
+                                           "accelerations": [0.0]}}]}, "commands[0].trajectory.accelerations"),
+    ({"commands": [{"t": 0, "trajectory": {"time_from_start": [0.1], "positions": [0.1], "jerks": [0]}}]},
+     "commands[0].trajectory.jerks"),
 ])
 def test_bad_scenarios_name_the_key(patch, field):
     data = dict(BASE)
@@ -102,3 +116,27 @@ def test_bad_files(tmp_path):
     with pytest.raises(InputError) as exc:
         Scenario(Servo(0.5, 6.0), 0.0, ((1.0, FlapCommand.hold(0)), (0.5, FlapCommand.hold(0))))
     assert exc.value.field == "commands[1].t"
+
+
+def test_trajectory_steps_are_read_in_radians_or_degrees_and_expanded_into_pieces():
+    """A trajectory step (positions_deg, velocities_deg) equals the radian one; its pieces start at
+    t + time_from_start (integer ns), the first at t from the sine's value there, and a later hold
+    replaces the rest (pieces after it dropped)."""
+    import math
+
+    from efw_ros.core.trajectory import Trajectory
+    deg = dict(BASE, commands=[{"t": 0.0, "sine": {"amplitude_deg": 10, "frequency_hz": 1.0}},
+                               {"t": 0.25, "trajectory": {"time_from_start": [0.1, 0.3, 0.6],
+                                                          "positions_deg": [5, -5, 0], "velocities_deg": [0, 0, 0]}},
+                               {"t": 0.7, "hold": {"angle_deg": 1}}])
+    rad = dict(deg, commands=[deg["commands"][0], {"t": 0.25, "trajectory": {
+        "time_from_start": [0.1, 0.3, 0.6], "positions": [math.radians(5), math.radians(-5), 0.0],
+        "velocities": [0.0, 0.0, 0.0]}}, deg["commands"][2]])
+    a, b = scenario_from_dict(deg), scenario_from_dict(rad)
+    assert a == b and isinstance(a.commands[1][1], Trajectory) and a.commands[1][1].velocities == (0.0, 0.0, 0.0)
+    pieces = a.pieces()
+    assert [t for t, _ in pieces] == [0, 250_000_000, 350_000_000, 550_000_000, 700_000_000]
+    first = pieces[1][1]
+    assert first.degree == 3 and abs(first.offset - math.radians(10)) <= 1e-15   # sin(2π·0.25) = 1
+    assert abs(float(first.rate(0.0))) <= 1e-12                                  # the sine's rate there: 0
+    assert pieces[-1][1].constant_value == math.radians(1)

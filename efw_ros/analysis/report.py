@@ -42,8 +42,10 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     rec = bag if isinstance(bag, Recording) else read_bag(bag)
     out = writable_dir(out_dir)
     check_model(rec, model)
-    segments = unique_segments(rec)
-    follower = replay_timeline(segments, model)
+    follower = replay_timeline(unique_segments(rec), model)
+    # the segments in force (the chained history): a trajectory's pieces replaced by a later
+    # command (version 2 bags) are not among them
+    segments = follower.timeline.segments
     reev = reevaluate(rec, model, follower)
     nodes = sample_nodes(model)
     t_ref = scenario_start_ns(segments)
@@ -102,7 +104,9 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
     lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
     for seg in a.segments:
         c = seg.command
-        what = (f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
+        what = (f"polynomial of degree {c.degree} from {math.degrees(c.offset):.3f}° (trajectory piece)"
+                if c.coefficients else
+                f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
                 f"sine {math.degrees(c.amplitude):.3f}° at {c.frequency_hz:g} Hz, offset "
                 f"{math.degrees(c.offset):.3f}°, phase {c.phase:.4f} rad")
         lines.append(f"| {(seg.t0_ns - t_ref) * NS:.4f} | {what} (ζ_c {seg.servo.zeta_c:g}, ω_c {seg.servo.omega_c:g} rad/s)"

@@ -37,6 +37,14 @@ def require_ns(field: str, value) -> int:
     return int(value)
 
 
+NS_PER_S = 1_000_000_000
+
+
+def seconds_to_ns(field: str, t: float) -> int:
+    """Integer nanoseconds of ``t`` seconds (rounded to the nearest ns)."""
+    return int(round(require_finite(field, t) * NS_PER_S))
+
+
 def require_array(field: str, value, n=None, *, vector: bool = True, broadcast: bool = False,
                   positive: bool = False, nonnegative: bool = False):
     """``value`` as a float ndarray, or raise InputError naming ``field``.

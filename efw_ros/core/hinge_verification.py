@@ -41,7 +41,6 @@ from .fem import assemble, rigid_fields, solve_modes
 from .hinge import HingeLoads
 from .resources import installed_config
 from .scenario import load_scenario, seconds_to_ns
-from .servo import FlapCommand
 from .timeline import Timeline
 
 DAMPING = ("rayleigh", "modal", "none")
@@ -80,9 +79,7 @@ def servo_response(scenario, t: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
     """Rows γ, γ̇, γ̈ (right limit), γ̈ (left limit at a command change) of the scenario's servo at
     the times ``t`` [s], by DOP853 segment by segment from rest at ``initial_angle`` (Eq. 17)."""
     wc, zc = scenario.servo.omega_c, scenario.servo.zeta_c
-    cmds = list(scenario.commands)
-    if not cmds or cmds[0][0] > 0.0:
-        cmds = [(0.0, FlapCommand.hold(scenario.initial_angle))] + cmds
+    cmds = [(t0_ns * 1e-9, cmd) for t0_ns, cmd in scenario.pieces()]   # trajectories as their pieces
     t = np.asarray(t, dtype=float)
     t_ns = np.round(t * 1e9).astype(np.int64)
     starts_ns = [seconds_to_ns("t", c[0]) for c in cmds]
@@ -128,10 +125,11 @@ def full_order_hinge_check(cfg, scenario=None, n_modes: int = 10, damping: str =
     t_end = require_finite("t_end", t_end if t_end is not None else (scenario.t_end or 10.0), positive=True)
     n_steps = int(round(t_end / dt))
     switch = []
-    for i, (tc, _) in enumerate(scenario.commands):
+    for tc_ns, _ in scenario.pieces():      # every segment start (a trajectory's pieces too)
+        tc = tc_ns * 1e-9
         k = tc / dt
         if abs(k - round(k)) > 1e-9 * max(1.0, k):
-            raise InputError("dt", f"command {i} at {tc} s is not on the {dt} s grid")
+            raise InputError("dt", f"a command (or trajectory piece) at {tc} s is not on the {dt} s grid")
         if 0 < round(k) <= n_steps:
             switch.append(int(round(k)))
     if zeta is None:

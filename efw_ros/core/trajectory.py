@@ -20,10 +20,10 @@ first and every piece's duration is taken from those, so a piece ends exactly at
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
-from .errors import InputError, require_finite, require_ns
-from .scenario import seconds_to_ns
+from .errors import InputError, require_finite, require_ns, seconds_to_ns
 from .servo import FlapCommand
 from .timeline import NS
 
@@ -160,3 +160,29 @@ def schedule_trajectory(timeline, t_ns: int, time_from_start: Sequence[float], p
         if ahead > max_scheduled:
             raise InputError("points", f"{ahead} segments would be scheduled ahead, more than {max_scheduled}")
     return timeline.schedule(t_ns, pieces)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The points of one joint's trajectory (a scenario's ``trajectory`` step, what servo_node's
+    ``joint_trajectory`` carries for the flap joint): ``time_from_start`` [s], ``positions``
+    [rad], optional ``velocities`` [rad/s] and ``accelerations`` [rad/s²]. Validated as
+    ``trajectory_pieces`` does (InputError naming the field); stored as tuples of floats."""
+
+    time_from_start: tuple
+    positions: tuple
+    velocities: Optional[tuple] = None
+    accelerations: Optional[tuple] = None
+
+    def __post_init__(self):
+        trajectory_pieces(self.time_from_start, self.positions, self.velocities, self.accelerations,
+                          current_angle=0.0, current_rate=0.0)
+        for name in ("time_from_start", "positions", "velocities", "accelerations"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, tuple(float(x) for x in v))
+
+    def schedule(self, timeline, t_ns: int, **kwargs) -> list:
+        """``schedule_trajectory`` of these points on ``timeline`` at ``t_ns``."""
+        return schedule_trajectory(timeline, t_ns, self.time_from_start, self.positions, self.velocities,
+                                   self.accelerations, **kwargs)

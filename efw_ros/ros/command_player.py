@@ -5,7 +5,9 @@ A hold (amplitude 0) goes out as std_msgs/Float64 on ``flap_angle_cmd`` [rad]; a
 std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd``. The
 servo starts a sine at phase 0 from a hold and at the running phase while a sine runs
 (``servo.modulated_sine``), so a scenario sine must have that phase (0 after a hold; after a sine
-the running phase at its time, to 1e-9 rad) or it is refused.
+the running phase at its time, to 1e-9 rad) or it is refused. A trajectory step goes out as
+trajectory_msgs/JointTrajectory on ``joint_trajectory`` (joint ``joint_name``, header.stamp 0:
+the servo starts it at arrival, like the other commands).
 
 Parameters:
   scenario (string)             scenario YAML; default the installed config/scenario_paper.yaml
@@ -14,6 +16,7 @@ Parameters:
   min_subscribers (int)         subscribers to wait for (1: the servo; 2: servo and a recorder)
   start_time (double)           node-clock time [s] of scenario t = 0; 0: when the subscribers
                                 are there
+  joint_name (string)           the servo's flap joint, named in the trajectories (default flap)
 
 The scenario's servo (ζ_c, ω_c) and initial angle are the servo node's parameters: start
 servo_node with them (``efw demo`` does).
@@ -31,12 +34,16 @@ from typing import List, Tuple
 from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import InputError
 from ..core.resources import installed_config
 from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
 from ..core.servo import FlapCommand, modulated_sine
-from ..interfaces.topics import ANGLE_CMD, SINE_CMD
+from ..core.trajectory import Trajectory
+from ..interfaces.topics import ANGLE_CMD, JOINT_TRAJECTORY, SINE_CMD
+from ..interfaces.wire import FLAP_JOINT
+from .messages import joint_trajectory
 from .parameters import declare
 from .qos import output_qos
 from .runner import run_node
@@ -46,11 +53,16 @@ INTERRUPTED = 130  # exit status after SIGINT/SIGTERM
 
 def command_messages(scenario) -> List[Tuple[int, str, list]]:
     """[(t_ns, topic, values)] of a scenario's commands: values [angle] for ``flap_angle_cmd``,
-    [amplitude, frequency_hz, offset] for ``flap_sine_cmd``. Pure (no ROS)."""
+    [amplitude, frequency_hz, offset] for ``flap_sine_cmd``, the ``Trajectory`` for
+    ``joint_trajectory``. Pure (no ROS)."""
     out = []
     running, running_ns = FlapCommand.hold(scenario.initial_angle), 0
     for i, (t_s, cmd) in enumerate(scenario.commands):
         t_ns = seconds_to_ns(f"commands[{i}].t", t_s)
+        if isinstance(cmd, Trajectory):
+            out.append((t_ns, JOINT_TRAJECTORY, cmd))
+            running, running_ns = FlapCommand.hold(0.0), t_ns    # a sine after it starts at phase 0
+            continue
         if cmd.is_constant:
             out.append((t_ns, ANGLE_CMD, [float(cmd.constant_value)]))
         else:
@@ -80,11 +92,14 @@ class CommandPlayer(Node):
         self.start_time = declare(self, "start_time", 0.0,
                                   "node-clock time [s] of scenario t = 0 (0: when subscribed)",
                                   low=0.0, high=1e10, read_only=True)
+        self.joint_name = declare(self, "joint_name", FLAP_JOINT, "the servo's flap joint (trajectories)",
+                                  read_only=True)
         self.scenario_path = path or str(installed_config("scenario_paper.yaml"))
         self.messages = command_messages(load_scenario(self.scenario_path))
         qos = output_qos("reliable")
         self.pubs = {ANGLE_CMD: self.create_publisher(Float64, ANGLE_CMD, qos),
-                     SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos)}
+                     SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos),
+                     JOINT_TRAJECTORY: self.create_publisher(JointTrajectory, JOINT_TRAJECTORY, qos)}
         self._types = {ANGLE_CMD: Float64, SINE_CMD: Float64MultiArray}
 
     def now_ns(self) -> int:
@@ -119,10 +134,15 @@ class CommandPlayer(Node):
                 if left <= 0:
                     break
                 time.sleep(min(left * 1e-9, 0.05) if left > 2_000_000 else left * 1e-9)
-            msg = self._types[topic]()
-            msg.data = values[0] if topic == ANGLE_CMD else values
+            if topic == JOINT_TRAJECTORY:
+                msg = joint_trajectory(self.joint_name, values)
+                what = f"{len(values.positions)} points"
+            else:
+                msg = self._types[topic]()
+                msg.data = values[0] if topic == ANGLE_CMD else values
+                what = str(values)
             self.pubs[topic].publish(msg)
-            self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {values}")
+            self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {what}")
         for pub in self.pubs.values():
             pub.wait_for_all_acked(Duration(seconds=2.0))
         self.get_logger().info("scenario done")

@@ -4,6 +4,7 @@ they carry, and the decoders of received messages, are ``efw_ros.interfaces.wire
 - ``time_msg``: builtin_interfaces/Time of integer nanoseconds.
 - ``encode_segment``: the std_msgs/Float64MultiArray of a segment on ``servo/segment``.
 - ``joint_state``: sensor_msgs/JointState with name, position, velocity, effort empty.
+- ``joint_trajectory``: trajectory_msgs/JointTrajectory of one joint's points (a ``Trajectory``).
 - ``point_cloud``: sensor_msgs/PointCloud2 of the deformed wing (x, y, z, w float32 per node);
   ``data`` is the bytes of a float32 (n, 4) array.
 - ``wrench_stamped``: geometry_msgs/WrenchStamped of the six hinge-load components.
@@ -19,11 +20,12 @@ import array
 from typing import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, WrenchStamped
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker
 
 from ..core.errors import InputError
@@ -61,6 +63,27 @@ def joint_state(t_ns: int, names: Sequence[str], position, velocity, frame_id: s
     msg.name = list(names)
     msg.position = array.array("d", np.asarray(position, dtype=np.float64).ravel().tobytes())
     msg.velocity = array.array("d", np.asarray(velocity, dtype=np.float64).ravel().tobytes())
+    return msg
+
+
+# -- joint trajectory --------------------------------------------------------------------------
+def joint_trajectory(joint_name: str, trajectory, stamp_ns: int = 0):
+    """trajectory_msgs/JointTrajectory of ``trajectory`` (a ``core.trajectory.Trajectory``) for the
+    one joint ``joint_name``, ``header.stamp`` = ``stamp_ns`` (0: start at arrival); each
+    time_from_start rounded to integer ns."""
+    msg = JointTrajectory()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.joint_names = [joint_name]
+    vel, acc = trajectory.velocities, trajectory.accelerations
+    for i, (t, p) in enumerate(zip(trajectory.time_from_start, trajectory.positions)):
+        pt = JointTrajectoryPoint(positions=[float(p)])
+        if vel is not None:
+            pt.velocities = [float(vel[i])]
+        if acc is not None:
+            pt.accelerations = [float(acc[i])]
+        ns = int(round(t * NS_PER_S))
+        pt.time_from_start = Duration(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+        msg.points.append(pt)
     return msg
 
 

@@ -129,11 +129,14 @@ def test_trajectories_are_scheduled_replaced_and_followed_exactly():
     positions only (linear from the hold's input). joint_states ≤ 1e-9 rad of DOP853."""
     rig = Rig({"zeta_c": ZC, "omega_c": WC})
     try:
+        from diagnostic_msgs.msg import DiagnosticArray
+        diags = rig.ros.subscribe("/diagnostics", DiagnosticArray, 10)
         t1 = np.arange(1, 16) * 0.1
         p1, v1 = 0.3 * np.sin(2 * np.pi * 1.2 * t1), 0.3 * 2 * np.pi * 1.2 * np.cos(2 * np.pi * 1.2 * t1)
         rig.traj.publish(trajectory(t1, p1, v1))
         rig.wait_segments(1 + 16)
-        time.sleep(0.8)
+        start = rig.segments()[1].t0_ns           # node clock = system time here
+        time.sleep(max(0.0, (start + 850_000_000 - time.time_ns()) * 1e-9))
         rig.angle.publish(Float64(data=0.1))
         rig.wait_segments(18)
         time.sleep(0.4)
@@ -141,6 +144,10 @@ def test_trajectories_are_scheduled_replaced_and_followed_exactly():
         rig.traj.publish(trajectory(t2, p2, stamp_ns_=time.time_ns() - 2 * S, names=("flap",)))
         rig.wait_segments(18 + 4)
         time.sleep(0.9)
+
+        def current_commands():
+            return [kv.value for m in diags.messages for st in m.status for kv in st.values if kv.key == "current command"]
+        assert rig.ros.wait_for(lambda: "trajectory of 3 points" in current_commands(), 3), current_commands()
         segs = rig.segments()
         out = rig.servo.output()
         assert "Traceback" not in out and sum("in the past" in ln for ln in out.splitlines()) == 1, out

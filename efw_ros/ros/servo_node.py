@@ -126,18 +126,19 @@ class ServoNode(Node):
         self._publish_segment(tl.last, t)
         self._grid.restart(t)
 
-    def _accept(self, topic: str, text: str, start) -> None:
+    def _accept(self, topic: str, start, text=None) -> None:
         """A command: the segments ``start(t)`` makes in the core Timeline at the arrival time t are
         published (none when the command changes nothing); an InputError from the core's checks
-        rejects it (the Timeline is then unchanged)."""
+        rejects it (the Timeline is then unchanged). The diagnostics' current command is ``text``,
+        else the first new segment's command (unchanged when there is none)."""
         t = self._time()
         try:
             segs = start(t)
         except InputError as exc:
             return self._reject(topic, str(exc))
-        self.health.accept(text)
         for seg in segs:
             self._publish_segment(seg, t)
+        self.health.accept(text or (command_text(segs[0].command) if segs else self.health.command))
 
     def _publish_segment(self, seg, issued_ns: int):
         """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
@@ -173,7 +174,7 @@ class ServoNode(Node):
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
         cmd = FlapCommand.hold(a)
-        self._accept(topics.ANGLE_CMD, command_text(cmd), lambda t: [self._timeline.replace(t, cmd)])
+        self._accept(topics.ANGLE_CMD, lambda t: [self._timeline.replace(t, cmd)])
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -197,7 +198,7 @@ class ServoNode(Node):
             seg = self._timeline.sine(t, amplitude, frequency_hz, offset)
             return [] if seg is None else [seg]
 
-        self._accept(topics.SINE_CMD, command_text(FlapCommand.sine(amplitude, frequency_hz, offset=offset)), start)
+        self._accept(topics.SINE_CMD, start)
 
     def _on_trajectory(self, msg):
         """A JointTrajectory (ros2_control's convention): decoded (``wire.decode_joint_trajectory``),
@@ -220,7 +221,7 @@ class ServoNode(Node):
             return segs
 
         n = len(traj.positions)
-        self._accept(topics.JOINT_TRAJECTORY, f"trajectory of {n} point{'s' if n > 1 else ''}", start)
+        self._accept(topics.JOINT_TRAJECTORY, start, f"trajectory of {n} point{'s' if n > 1 else ''}")
         if late:
             self.get_logger().warning(f"{topics.JOINT_TRAJECTORY}: header.stamp is {late[0] * 1e-9:.6g} s in the past: "
                                       "started at arrival instead")

@@ -115,7 +115,7 @@ def test_interrupted_recording_leaves_a_readable_bag(tmp_path, sig):
     assert [int(m.velocity[0]) for m in js] == list(range(len(js)))
     assert all(m.position[0] == pytest.approx(0.001 * m.velocity[0], abs=1e-15) for m in js)
     assert set(meta) == {"/joint_states", "/servo/segment", "/wing/points", "/wing/modal_state",
-                         "/wing/hinge_wrench", "/wing/mesh", "/flap_angle_cmd", "/flap_sine_cmd"}
+                         "/wing/hinge_wrench", "/wing/mesh", "/flap_angle_cmd", "/flap_sine_cmd", "/joint_trajectory"}
 
 
 def test_sqlite3_transient_local_and_best_effort_publishers(tmp_path):
@@ -223,4 +223,4 @@ def test_namespaces_record_each_wing_s_topics(tmp_path):
     assert [list(m.data) for _, m in got["/right_wing/servo/segment"]] == [[2.0]]
     assert "/wing/hinge_wrench" not in meta
     assert all(t.startswith(("/left_wing/", "/right_wing/")) for t in meta)
-    assert len(meta) == 16                      # the 8 efw_ros topics in each namespace
+    assert len(meta) == 18                      # the 9 efw_ros topics in each namespace

@@ -24,6 +24,7 @@ from ..interfaces.topics import (
     EFW_TOPICS,
     HINGE_WRENCH,
     JOINT_STATES,
+    JOINT_TRAJECTORY,
     MESH,
     MODAL_STATE,
     POINTS,
@@ -152,7 +153,9 @@ def read_bag(path, joint_name: str = FLAP_JOINT, namespace: Optional[str] = None
         storage = "mcap" if any(f.suffix == ".mcap" for f in p.iterdir()) else "sqlite3"
         rec = Recording(path=p, storage=storage, counts=counts, topic_names=found,
                         bag_start_ns=int(reader.start_time), bag_end_ns=int(reader.end_time), namespace=namespace)
-        by_topic = {v: k for k, v in found.items() if k != MESH}
+        # recorded and counted, not decoded: the mesh (the clouds carry its points) and the
+        # trajectory commands (the servo's segments carry what they made)
+        by_topic = {v: k for k, v in found.items() if k not in (MESH, JOINT_TRAJECTORY)}
         wanted = [c for c in conns if c.topic in by_topic]
         joint, clouds, modal, wrenches = [], [], [], []
         frame = ""

@@ -27,11 +27,12 @@ EFW_TOPICS: Dict[str, str] = {
     MESH: "visualization_msgs/msg/Marker",
     ANGLE_CMD: "std_msgs/msg/Float64",
     SINE_CMD: "std_msgs/msg/Float64MultiArray",
+    JOINT_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
 }
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 #: the servo's command topics
-COMMAND_TOPICS = (ANGLE_CMD, SINE_CMD)
+COMMAND_TOPICS = (ANGLE_CMD, SINE_CMD, JOINT_TRAJECTORY)
 #: latched topics (reliable + transient-local): late subscribers get the current sample
 TRANSIENT_LOCAL_TOPICS = (SEGMENT,)
 

@@ -182,3 +182,29 @@ def test_schedule_trajectory_rejects_and_leaves_the_timeline_unchanged():
         with pytest.raises(InputError):
             schedule_trajectory(tl, 120 * MS, **kw)
         assert tl.segments == before
+
+
+def test_the_history_bound_never_drops_a_segment_still_to_come():
+    """max_segments bounds the segments started by the owner's present; a trajectory's pieces
+    scheduled after it are kept besides, on the servo's timeline and on a follower told the
+    present by the issue times; as they start, the oldest are dropped again."""
+    servo = Timeline(SERVO, E, E, E, max_segments=5)
+    for k in range(1, 11):
+        servo.command(k * MS, FlapCommand.hold(0.01 * k))
+    t = np.arange(1, 41) * 0.01
+    pieces_ = trajectory_pieces(t, 0.2 * np.sin(2 * np.pi * t), current_angle=0.1, current_rate=0.0)
+    new = servo.schedule(20 * MS, pieces_, now_ns=20 * MS)
+    assert len(new) == 41 and servo.segments[-41:] == new
+    assert len(servo.segments) == 5 + 40                  # 5 started by now (the new first piece too)
+    bounded, free = SegmentFollower(OMEGA, 0.07, GIM, max_segments=5), SegmentFollower(OMEGA, 0.07, GIM)
+    for s in published(servo.segments[:5], 10 * MS) + published(new[1:], 20 * MS):
+        bounded.follow(s)
+        free.follow(s)
+    assert len(bounded.timeline.segments) == 45
+    tt = np.arange(20 * MS, 500 * MS, MS, dtype=np.int64)
+    assert np.array_equal(bounded.timeline.state(tt).eta, free.timeline.state(tt).eta)
+    # a later hold, issued once the pieces have started, trims the history back to 5 started
+    bounded.follow(ServoSegment(450 * MS, FlapCommand.hold(0.0), SERVO, 0.0, 0.0, issued_ns=450 * MS))
+    assert len(bounded.timeline.segments) == 5
+    servo.replace(450 * MS, FlapCommand.hold(0.0))
+    assert len(servo.segments) == 5

@@ -308,3 +308,41 @@ def test_wing_modal_state_follows_scheduled_and_replacing_trajectories_exactly(c
         assert np.all(eta[~sel_m] == 0.0) and sel_m.sum() > 150
     finally:
         rig.close()
+
+
+def test_a_trajectory_of_max_trajectory_points_is_kept_whole_by_both_nodes(cache_dir):
+    """1000 points (the default max_trajectory_points, 1001 segments: twice each node's history of
+    512) stamped 2 s ahead: the servo publishes them all, the default wing_node keeps them all
+    (the pieces scheduled ahead are not counted against its history), publishes every sample
+    through the trajectory, and its modal state equals the core chained through the published
+    segments."""
+    model = wing_modal_model(cache_dir=cache_dir)
+    rig = Rig({"zeta_c": ZC, "omega_c": WC}, {"cache_dir": cache_dir})
+    try:
+        t = np.arange(1, 1001) * 1e-3
+        start = time.time_ns() + 2 * S
+        rig.traj.publish(trajectory(t, 0.3 * np.sin(2 * np.pi * 2.0 * t), stamp_ns_=start, names=("flap",)))
+        rig.wait_segments(1 + 1001, timeout=20)
+        assert rig.ros.wait_for(lambda: any(stamp_ns(m.header.stamp) > start + 1_300_000_000
+                                            for m in rig.modal.messages), 30), rig.wing.output()
+        segs = rig.segments()
+        assert len(segs) == 1002 and segs[1].t0_ns == start and segs[-1].t0_ns == start + S
+        out = rig.wing.output() + rig.servo.output()
+        assert "not published" not in out and "Traceback" not in out and "[WARN]" not in rig.wing.output(), out
+        tl = reference_timeline(segs, model)
+        tm, eta, _ = rig.samples(rig.modal)
+        sel = tm >= start
+        # every sample on the 100 Hz grid from 0.5 s before the start (at the arrival, 2 s before,
+        # building and chaining the 1001 segments holds each node's thread for a few 0.1 s: its
+        # grid catches up at most 0.25 s of samples; the gaps are printed)
+        tj, _, _ = rig.samples(rig.joints)
+        for name, ts, period in (("wing/modal_state", tm, 10_000_000), ("joint_states", tj, 5_000_000)):
+            gaps = [(round((a - start) * 1e-9, 3), round((b - a) * 1e-9, 3)) for a, b in zip(ts[:-1], ts[1:])
+                    if b - a != period]
+            print(f"{name}: gaps (s before the start, length s) {gaps}")
+            late = ts[ts >= start - S // 2]
+            assert np.all(np.diff(late) == period), (name, gaps)
+        np.testing.assert_allclose(eta[sel].T, tl.state(tm[sel]).eta, rtol=1e-9, atol=1e-15)
+        assert np.all(eta[~sel] == 0.0) and sel.sum() >= 130
+    finally:
+        rig.close()

@@ -50,7 +50,9 @@ class Timeline:
     """Exact servo + modal response under a sequence of commands.
 
     ``Timeline(servo, omega, zeta, gim)`` starts at ``t0_ns`` from (γ0, γ̇0, η0, η̇0) (default: rest)
-    under ``initial_command`` (default: hold γ0). ``max_segments`` bounds the kept history (oldest
+    under ``initial_command`` (default: hold γ0). ``max_segments`` bounds the kept history of the
+    segments started by the owner's present (``_trim``: segments scheduled after it, a
+    trajectory's later pieces, are kept besides; oldest
     dropped). The modes are validated once (``response.WingModes``); every segment is built by
     ``WingModes.segment``, which validates the command, the servo and the initial state.
     """
@@ -85,16 +87,24 @@ class Timeline:
         resp = self.modes.segment(servo, cmd, gamma0, gamma_dot0, eta0, eta_dot0)
         return Segment(t0_ns, cmd, resp.servo, resp.gamma0, resp.gamma_dot0, resp.eta0, resp.eta_dot0, resp)
 
-    def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
+    def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0, now_ns=None) -> Segment:
         seg = self._make(t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
         self._segments.append(seg)
         self._starts.append(t0_ns)
-        if self.max_segments is not None and len(self._segments) > self.max_segments:
-            drop = len(self._segments) - self.max_segments
+        self._trim(t0_ns if now_ns is None else now_ns)
+        return seg
+
+    def _trim(self, now_ns: int) -> None:
+        """Drop the oldest segments so that at most ``max_segments`` of those started by
+        ``now_ns`` (the owner's present) remain; the ones scheduled after it are never dropped
+        (their number is the owner's to bound: servo_node's ``MAX_SCHEDULED``)."""
+        if self.max_segments is None:
+            return
+        drop = bisect.bisect_right(self._starts, now_ns) - self.max_segments
+        if drop > 0:
             del self._segments[:drop]
             del self._starts[:drop]
             self._dropped = True
-        return seg
 
     @property
     def segments(self) -> List[Segment]:
@@ -111,14 +121,16 @@ class Timeline:
         return self._starts[0]
 
     def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None, *,
-                gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None) -> Segment:
+                gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None,
+                now_ns: Optional[int] = None) -> Segment:
         """Start ``cmd`` at ``t_ns`` from the exact state there (``servo``: a new servo from then on,
         default the current one). ``gamma0``/``gamma_dot0`` re-synchronise the servo state (γ, γ̇)
         at ``t_ns`` with given values (e.g. a servo's published ones, after a missed segment); η, η̇
         carry over exactly either way. A time equal to the last start replaces that segment's
         command (from its initial state); an earlier time raises InputError and leaves the
         timeline unchanged (as does any bad argument: ``WingModes.segment`` validates them
-        before anything changes)."""
+        before anything changes). ``now_ns`` (default ``t_ns``): the owner's present, for the
+        history bound (``_trim``; a segment scheduled ahead is not counted)."""
         t_ns = require_ns("t_ns", t_ns)
         last = self._segments[-1]
         if servo is None:
@@ -137,19 +149,20 @@ class Timeline:
             seg = self._make(t_ns, cmd, servo, g, gd, eta, eta_dot)
             self._segments[-1] = seg
             return seg
-        return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
+        return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot, None if now_ns is None else require_ns("now_ns", now_ns))
 
     # -- commands that replace what is scheduled (servo_node) ---------------------------------
     def scheduled_after(self, t_ns: int) -> int:
         """How many segments start after ``t_ns`` (scheduled ahead: a trajectory's later pieces)."""
         return len(self._starts) - bisect.bisect_right(self._starts, require_ns("t_ns", t_ns))
 
-    def schedule(self, t_ns: int, pieces, servo: Optional[Servo] = None) -> List[Segment]:
+    def schedule(self, t_ns: int, pieces, servo: Optional[Servo] = None, *, now_ns: Optional[int] = None) -> List[Segment]:
         """Start the pieces [(offset_ns, FlapCommand), ...] (offsets integer ns from ``t_ns``,
         the first 0, strictly increasing: ``trajectory.trajectory_pieces``) at ``t_ns`` + offset,
         each from the exact state the previous one reached, **replacing** every segment that
         starts at or after ``t_ns`` (the rest of a running trajectory); the segment in force at
         ``t_ns`` supplies the initial state (``servo``: from then on, default that segment's).
+        ``now_ns`` (default ``t_ns``): the owner's present, for the history bound (``_trim``).
         The new segments are returned. Every piece is built (and validated) before anything
         changes: on InputError the timeline is unchanged."""
         t_ns = require_ns("t_ns", t_ns)
@@ -183,11 +196,7 @@ class Timeline:
         for seg in built:
             self._segments.append(seg)
             self._starts.append(seg.t0_ns)
-        if self.max_segments is not None and len(self._segments) > self.max_segments:
-            drop = len(self._segments) - self.max_segments
-            del self._segments[:drop]
-            del self._starts[:drop]
-            self._dropped = True
+        self._trim(t_ns if now_ns is None else require_ns("now_ns", now_ns))
         return built
 
     def replace(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None) -> Segment:
@@ -374,5 +383,7 @@ class SegmentFollower:
                 and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
             self.resynchronised += 1
             events += (RESYNCHRONISED,)
-        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
+        # the servo's present is the segment's issue time (version 2): the pieces it scheduled
+        # ahead do not count against the history bound
+        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0, now_ns=issued)
         return events

@@ -143,9 +143,9 @@ def schedule_trajectory(timeline, t_ns: int, time_from_start: Sequence[float], p
     input's value, rate and acceleration at ``t_ns`` (of the command in force there: the rest of a
     running trajectory, a hold, a sine), replacing everything scheduled from ``t_ns`` on
     (``Timeline.schedule``); the new segments are returned. ``max_scheduled`` bounds the segments
-    that would then start after ``after_ns`` (default ``t_ns``: the caller's now), so a timeline
-    that keeps a bounded history never drops a segment still to come. Every check comes first:
-    on InputError the timeline is unchanged."""
+    that would then start after ``after_ns`` (default ``t_ns``: the caller's now; also the
+    present for the timeline's history bound, which does not count the segments scheduled after
+    it). Every check comes first: on InputError the timeline is unchanged."""
     t_ns = require_ns("t_ns", t_ns)
     running = timeline.segment_at(t_ns)
     c, tau = running.command, (t_ns - running.t0_ns) * NS
@@ -159,7 +159,7 @@ def schedule_trajectory(timeline, t_ns: int, time_from_start: Sequence[float], p
         ahead = kept + sum(1 for off, _ in pieces if t_ns + off > after)
         if ahead > max_scheduled:
             raise InputError("points", f"{ahead} segments would be scheduled ahead, more than {max_scheduled}")
-    return timeline.schedule(t_ns, pieces)
+    return timeline.schedule(t_ns, pieces, now_ns=after_ns)
 
 
 @dataclass(frozen=True)

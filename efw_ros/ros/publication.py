@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import math
 
-#: segments each node's Timeline keeps (servo_node and wing_node alike): late samples (0.25 s of
-#: SampleGrid catch-up) and a clock jump back are evaluated from them, and a trajectory's pieces
-#: scheduled ahead are kept with them (at most ``MAX_SCHEDULED``, so the oldest dropped is past)
-HISTORY = 2048
-#: segments servo_node schedules ahead at most (trajectory pieces not begun yet): half the history
-MAX_SCHEDULED = HISTORY // 2
+#: segments each node's Timeline keeps (servo_node and wing_node alike) of those started by the
+#: present: late samples (0.25 s of SampleGrid catch-up) and a clock jump back are evaluated from
+#: them. A trajectory's pieces scheduled ahead are kept besides (``Timeline._trim``; the wing
+#: knows the servo's present from each segment's issue time)
+HISTORY = 512
+#: segments servo_node schedules ahead at most (trajectory pieces not begun yet): a trajectory of
+#: the largest max_trajectory_points (1000) and a few more; this bounds what both nodes keep
+#: beyond HISTORY
+MAX_SCHEDULED = 1024
 
 class SampleGrid:
     """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].

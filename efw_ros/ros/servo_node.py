@@ -223,8 +223,9 @@ class ServoNode(Node):
         n = len(traj.positions)
         self._accept(topics.JOINT_TRAJECTORY, start, f"trajectory of {n} point{'s' if n > 1 else ''}")
         if late:
+            # throttled: a controller stamping its messages with its own now streams past stamps
             self.get_logger().warning(f"{topics.JOINT_TRAJECTORY}: header.stamp is {late[0] * 1e-9:.6g} s in the past: "
-                                      "started at arrival instead")
+                                      "started at arrival instead", throttle_duration_sec=1.0)
 
     # -- live parameters -----------------------------------------------------------------------
     def _apply_parameters(self, params):

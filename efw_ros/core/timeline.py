@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import InputError, require_finite, require_ns
 from .response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT, SegmentResponse, WingModes
-from .servo import FlapCommand, Servo, require_command, require_servo
+from .servo import FlapCommand, Servo, modulated_sine, require_command, require_servo
 
 NS = 1e-9
 
@@ -50,7 +50,9 @@ class Timeline:
     """Exact servo + modal response under a sequence of commands.
 
     ``Timeline(servo, omega, zeta, gim)`` starts at ``t0_ns`` from (γ0, γ̇0, η0, η̇0) (default: rest)
-    under ``initial_command`` (default: hold γ0). ``max_segments`` bounds the kept history (oldest
+    under ``initial_command`` (default: hold γ0). ``max_segments`` bounds the kept history of the
+    segments started by the owner's present (``_trim``: segments scheduled after it, a
+    trajectory's later pieces, are kept besides; oldest
     dropped). The modes are validated once (``response.WingModes``); every segment is built by
     ``WingModes.segment``, which validates the command, the servo and the initial state.
     """
@@ -85,16 +87,24 @@ class Timeline:
         resp = self.modes.segment(servo, cmd, gamma0, gamma_dot0, eta0, eta_dot0)
         return Segment(t0_ns, cmd, resp.servo, resp.gamma0, resp.gamma_dot0, resp.eta0, resp.eta_dot0, resp)
 
-    def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0) -> Segment:
+    def _push(self, t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0, now_ns=None) -> Segment:
         seg = self._make(t0_ns, cmd, servo, gamma0, gamma_dot0, eta0, eta_dot0)
         self._segments.append(seg)
         self._starts.append(t0_ns)
-        if self.max_segments is not None and len(self._segments) > self.max_segments:
-            drop = len(self._segments) - self.max_segments
+        self._trim(t0_ns if now_ns is None else now_ns)
+        return seg
+
+    def _trim(self, now_ns: int) -> None:
+        """Drop the oldest segments so that at most ``max_segments`` of those started by
+        ``now_ns`` (the owner's present) remain; the ones scheduled after it are never dropped
+        (their number is the owner's to bound: servo_node's ``MAX_SCHEDULED``)."""
+        if self.max_segments is None:
+            return
+        drop = bisect.bisect_right(self._starts, now_ns) - self.max_segments
+        if drop > 0:
             del self._segments[:drop]
             del self._starts[:drop]
             self._dropped = True
-        return seg
 
     @property
     def segments(self) -> List[Segment]:
@@ -111,14 +121,16 @@ class Timeline:
         return self._starts[0]
 
     def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None, *,
-                gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None) -> Segment:
+                gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None,
+                now_ns: Optional[int] = None) -> Segment:
         """Start ``cmd`` at ``t_ns`` from the exact state there (``servo``: a new servo from then on,
         default the current one). ``gamma0``/``gamma_dot0`` re-synchronise the servo state (γ, γ̇)
         at ``t_ns`` with given values (e.g. a servo's published ones, after a missed segment); η, η̇
         carry over exactly either way. A time equal to the last start replaces that segment's
         command (from its initial state); an earlier time raises InputError and leaves the
         timeline unchanged (as does any bad argument: ``WingModes.segment`` validates them
-        before anything changes)."""
+        before anything changes). ``now_ns`` (default ``t_ns``): the owner's present, for the
+        history bound (``_trim``; a segment scheduled ahead is not counted)."""
         t_ns = require_ns("t_ns", t_ns)
         last = self._segments[-1]
         if servo is None:
@@ -137,7 +149,84 @@ class Timeline:
             seg = self._make(t_ns, cmd, servo, g, gd, eta, eta_dot)
             self._segments[-1] = seg
             return seg
-        return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot)
+        return self._push(t_ns, cmd, servo, g, gd, eta, eta_dot, None if now_ns is None else require_ns("now_ns", now_ns))
+
+    # -- commands that replace what is scheduled (servo_node) ---------------------------------
+    def scheduled_after(self, t_ns: int) -> int:
+        """How many segments start after ``t_ns`` (scheduled ahead: a trajectory's later pieces)."""
+        return len(self._starts) - bisect.bisect_right(self._starts, require_ns("t_ns", t_ns))
+
+    def schedule(self, t_ns: int, pieces, servo: Optional[Servo] = None, *, now_ns: Optional[int] = None) -> List[Segment]:
+        """Start the pieces [(offset_ns, FlapCommand), ...] (offsets integer ns from ``t_ns``,
+        the first 0, strictly increasing: ``trajectory.trajectory_pieces``) at ``t_ns`` + offset,
+        each from the exact state the previous one reached, **replacing** every segment that
+        starts at or after ``t_ns`` (the rest of a running trajectory); the segment in force at
+        ``t_ns`` supplies the initial state (``servo``: from then on, default that segment's).
+        ``now_ns`` (default ``t_ns``): the owner's present, for the history bound (``_trim``).
+        The new segments are returned. Every piece is built (and validated) before anything
+        changes: on InputError the timeline is unchanged."""
+        t_ns = require_ns("t_ns", t_ns)
+        k = self._index(t_ns)
+        prev = self._segments[k]
+        if servo is None:
+            servo = prev.servo
+        try:
+            pieces = [(require_ns(f"pieces[{i}].offset_ns", off), require_command(f"pieces[{i}].command", cmd))
+                      for i, (off, cmd) in enumerate(pieces)]
+        except (TypeError, ValueError):
+            raise InputError("pieces", "expected a sequence of (offset_ns, FlapCommand)") from None
+        if not pieces or pieces[0][0] != 0:
+            raise InputError("pieces", "the first piece must start at offset 0")
+        built: List[Segment] = []
+        last_off = -1
+        for i, (off, cmd) in enumerate(pieces):
+            if not off > last_off:
+                raise InputError(f"pieces[{i}].offset_ns", f"offsets must increase strictly ({off} after {last_off})")
+            last_off = off
+            t = t_ns + off
+            if t == prev.t0_ns:   # only the first piece, at the start of the segment in force: replaces it
+                state = (prev.gamma0, prev.gamma_dot0, prev.eta0, prev.eta_dot0)
+            else:
+                state = prev.response.state_at((t - prev.t0_ns) * NS)
+            prev = self._make(t, cmd, servo, *state)
+            built.append(prev)
+        keep = k if self._starts[k] == t_ns else k + 1
+        del self._segments[keep:]
+        del self._starts[keep:]
+        for seg in built:
+            self._segments.append(seg)
+            self._starts.append(seg.t0_ns)
+        self._trim(t_ns if now_ns is None else require_ns("now_ns", now_ns))
+        return built
+
+    def replace(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None) -> Segment:
+        """``cmd`` from ``t_ns`` on, replacing whatever was scheduled from then (``schedule``)."""
+        return self.schedule(t_ns, [(0, cmd)], servo)[0]
+
+    def sine(self, t_ns: int, amplitude: float, frequency_hz: float, offset: float = 0.0) -> Optional[Segment]:
+        """A sine request at ``t_ns`` (servo_node's ``flap_sine_cmd``) by the rule of
+        ``servo.modulated_sine``: from a hold or a trajectory piece it starts at phase 0; while a
+        sine runs it keeps the running phase; a request equal to the running sine starts no
+        segment (None) — unless segments are scheduled after ``t_ns``, which it then replaces
+        with the running sine continued. Replaces what was scheduled from ``t_ns`` (``replace``)."""
+        t_ns = require_ns("t_ns", t_ns)
+        running = self.segment_at(t_ns)
+        cmd = modulated_sine(running.command, t_ns - running.t0_ns, amplitude, frequency_hz, offset)
+        if cmd is None:
+            if not self.scheduled_after(t_ns):
+                return None
+            cmd = running.command.continued(t_ns - running.t0_ns)
+        return self.replace(t_ns, cmd)
+
+    def change_servo(self, t_ns: int, servo: Servo) -> List[Segment]:
+        """A new servo from ``t_ns`` on: the command in force continued (``FlapCommand.continued``)
+        and every segment scheduled after ``t_ns`` re-solved with ``servo`` (same commands, same
+        start times), chained from the exact state at ``t_ns``. The new segments are returned."""
+        t_ns = require_ns("t_ns", t_ns)
+        running = self.segment_at(t_ns)
+        later = [(s.t0_ns - t_ns, s.command) for s in self._segments if s.t0_ns > t_ns]
+        return self.schedule(t_ns, [(0, running.command.continued(t_ns - running.t0_ns))] + later,
+                             require_servo("servo", servo))
 
     def input_angle(self, t_ns: int) -> float:
         """γ_in [rad] of the last command at ``t_ns`` (at its start if ``t_ns`` is earlier): the
@@ -233,6 +322,7 @@ NOT_AT_REST = "not_at_rest"          # ... and the servo was not at rest there: 
 TRUNCATED = "truncated"              # older than the newest (clock went back): history cut there
 RESTARTED = "restarted"              # older than the kept history: new timeline, modes at rest
 RESYNCHRONISED = "resynchronised"    # γ0, γ̇0 differ from the follower's: taken from the segment
+REPLACED = "replaced"                # older than the newest but issued later: scheduled segments replaced
 
 
 def starts_at_rest(seg) -> bool:
@@ -248,15 +338,20 @@ class SegmentFollower:
 
     Each segment continues the timeline at its t0 from the modal state there and the servo state
     the segment carries (equal to the follower's own to rounding, unless a segment was missed:
-    then it re-synchronises γ, γ̇). A segment older than the newest one (the servo's clock went
-    back) truncates the history there first; one older than the kept history starts afresh with
-    the modes at rest. ``follow`` returns the events (the constants above) for the caller to log."""
+    then it re-synchronises γ, γ̇). A segment that starts before the newest one truncates the
+    history there first (``Timeline.truncate``: the segments starting after its t0 are dropped,
+    the one in force at its t0 supplies the state, exactly as the servo's ``Timeline.schedule``
+    did): REPLACED when it was issued no earlier than the previous segment (``issued_ns``, version
+    2 segments: a command replacing a trajectory's scheduled pieces), else TRUNCATED (the servo's
+    clock went back). One older than the kept history starts afresh with the modes at rest.
+    ``follow`` returns the events (the constants above) for the caller to log."""
 
     def __init__(self, omega, zeta, gim, max_segments: Optional[int] = None):
         self.omega, self.zeta, self.gim = omega, zeta, gim
         self.max_segments = max_segments
         self.timeline: Optional[Timeline] = None
         self.resynchronised = 0
+        self._issued: Optional[int] = None   # issue time of the last followed segment (version 2)
 
     @classmethod
     def from_model(cls, model, max_segments: Optional[int] = None) -> "SegmentFollower":
@@ -270,6 +365,8 @@ class SegmentFollower:
 
     def follow(self, seg) -> tuple:
         tl = self.timeline
+        issued, last_issued = getattr(seg, "issued_ns", None), self._issued
+        self._issued = issued
         if tl is None:
             self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
             return (STARTED,) if starts_at_rest(seg) else (STARTED, NOT_AT_REST)
@@ -279,11 +376,14 @@ class SegmentFollower:
                 self.restart(seg.t0_ns, seg.servo, seg.command, seg.gamma0, seg.gamma_dot0)
                 return (RESTARTED,)
             tl.truncate(seg.t0_ns)
-            events = (TRUNCATED,)
+            replaced = issued is not None and last_issued is not None and issued >= last_issued
+            events = (REPLACED,) if replaced else (TRUNCATED,)
         st = tl.state(seg.t0_ns)
         if not (abs(float(st.gamma) - seg.gamma0) <= GAMMA_TOL * (1.0 + abs(seg.gamma0))
                 and abs(float(st.gamma_dot) - seg.gamma_dot0) <= GAMMA_DOT_TOL * (1.0 + abs(seg.gamma_dot0))):
             self.resynchronised += 1
             events += (RESYNCHRONISED,)
-        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0)
+        # the servo's present is the segment's issue time (version 2): the pieces it scheduled
+        # ahead do not count against the history bound
+        tl.command(seg.t0_ns, seg.command, seg.servo, gamma0=seg.gamma0, gamma_dot0=seg.gamma_dot0, now_ns=issued)
         return events

@@ -2,8 +2,9 @@
 
 Commands (``flap_angle_cmd`` std_msgs/Float64 [rad]: hold/step; ``flap_sine_cmd``
 std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine from its arrival,
-phase 0) each start a new segment of a servo-only ``Timeline`` at the node-clock time of arrival,
-from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
+at phase 0 from a hold, at the running phase while a sine runs, nothing for a sine equal to the
+running one: ``Timeline.sine``) each start a new segment of a servo-only ``Timeline`` at the
+node-clock time of arrival, from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
 transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``), and
 ``/diagnostics`` at 1 Hz (``interfaces.health.ServoHealth``). Topics, parameters and QoS:
@@ -19,16 +20,18 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import InputError
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
+from ..core.trajectory import MAX_POINTS, schedule_trajectory, trajectory_start
 from ..interfaces import topics
 from ..interfaces.health import ServoHealth, command_text
-from ..interfaces.wire import FLAP_JOINT
+from ..interfaces.wire import FLAP_JOINT, decode_joint_trajectory
 from .messages import diagnostic_array, encode_segment, joint_state
 from .parameters import declare
-from .publication import HISTORY, sample_grid
+from .publication import HISTORY, MAX_SCHEDULED, sample_grid
 from .qos import diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
 
@@ -50,6 +53,9 @@ class ServoNode(Node):
                                  low=0.0, high=math.pi)
         p["max_frequency_hz"] = declare(self, "max_frequency_hz", 20.0,
                                         "largest accepted sine frequency [Hz] (live)", low=0.0, high=1000.0)
+        p["max_trajectory_points"] = declare(self, "max_trajectory_points", MAX_POINTS,
+                                             "largest accepted number of points of a joint_trajectory (live)",
+                                             low=1, high=MAX_POINTS)
         p["initial_angle"] = declare(self, "initial_angle", 0.0, "flap angle held at start, at rest [rad] (restart)",
                                      low=-math.pi, high=math.pi, read_only=True)
         p["joint_name"] = declare(self, "joint_name", FLAP_JOINT, "JointState name of the flap joint (restart)",
@@ -58,6 +64,7 @@ class ServoNode(Node):
                                        low=0.1, high=10000.0, read_only=True)
         self._max_angle = p["max_angle"]
         self._max_frequency_hz = p["max_frequency_hz"]
+        self._max_points = p["max_trajectory_points"]
         self._joint_name = p["joint_name"]
         if not p["joint_name"]:
             raise InputError("joint_name", "must not be empty")
@@ -79,8 +86,9 @@ class ServoNode(Node):
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
         self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
         self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
+        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory, COMMAND_DEPTH)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self._publish_segment(self._timeline.segment_at(t0))
+        self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -115,23 +123,27 @@ class ServoNode(Node):
             self.get_logger().warning(
                 f"clock jumped back from {self._last_ns} ns to {t} ns, before the kept history (from {start} ns): "
                 f"the servo restarts at rest holding γ={tl.last.gamma0:.6g} rad")
-        self._publish_segment(tl.last)
+        self._publish_segment(tl.last, t)
         self._grid.restart(t)
 
-    def _start(self, command, servo=None):
-        """New segment now: ``command``, or the current command continued (``command`` None)."""
+    def _accept(self, topic: str, start, text=None) -> None:
+        """A command: the segments ``start(t)`` makes in the core Timeline at the arrival time t are
+        published (none when the command changes nothing); an InputError from the core's checks
+        rejects it (the Timeline is then unchanged). The diagnostics' current command is ``text``,
+        else the first new segment's command (unchanged when there is none)."""
         t = self._time()
-        last = self._timeline.last
-        if command is None:
-            command = last.command.continued(t - last.t0_ns)
-        self._publish_segment(self._timeline.command(t, command, servo))
+        try:
+            segs = start(t)
+        except InputError as exc:
+            return self._reject(topic, str(exc))
+        for seg in segs:
+            self._publish_segment(seg, t)
+        self.health.accept(text or (command_text(segs[0].command) if segs else self.health.command))
 
-    def _accept(self, command):
-        self.health.accept(command_text(command))
-        self._start(command)
-
-    def _publish_segment(self, seg):
-        self._segment_pub.publish(encode_segment(seg))
+    def _publish_segment(self, seg, issued_ns: int):
+        """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
+        a trajectory's later pieces)."""
+        self._segment_pub.publish(encode_segment(seg, issued_ns))
         self.health.segments += 1
         self.health.command = command_text(seg.command)
 
@@ -161,7 +173,8 @@ class ServoNode(Node):
             return self._reject(topics.ANGLE_CMD, f"angle {a} is not finite")
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
-        self._accept(FlapCommand.hold(a))
+        cmd = FlapCommand.hold(a)
+        self._accept(topics.ANGLE_CMD, lambda t: [self._timeline.replace(t, cmd)])
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -179,7 +192,40 @@ class ServoNode(Node):
         if abs(offset) + amplitude > self._max_angle:
             return self._reject(topics.SINE_CMD, f"|offset| + amplitude = {abs(offset) + amplitude:.6g} rad exceeds "
                                                  f"max_angle {self._max_angle} rad")
-        self._accept(FlapCommand.sine(amplitude, frequency_hz, offset=offset, phase=0.0))
+        # the rule (phase 0 from a hold, the running phase kept while a sine runs, nothing for an
+        # equal sine) is the core's: Timeline.sine / servo.modulated_sine
+        def start(t):
+            seg = self._timeline.sine(t, amplitude, frequency_hz, offset)
+            return [] if seg is None else [seg]
+
+        self._accept(topics.SINE_CMD, start)
+
+    def _on_trajectory(self, msg):
+        """A JointTrajectory (ros2_control's convention): decoded (``wire.decode_joint_trajectory``),
+        started at its stamp or at arrival (``trajectory.trajectory_start``), its pieces scheduled
+        ahead and all published now (``trajectory.schedule_trajectory``, replacing what was
+        scheduled from its start); any bad value rejects it whole."""
+        try:
+            traj = decode_joint_trajectory(msg, self._joint_name, self._max_points)
+        except InputError as exc:
+            return self._reject(topics.JOINT_TRAJECTORY, str(exc))
+        late = []
+
+        def start(t):
+            t_start, past = trajectory_start(traj.stamp_ns, t)
+            segs = schedule_trajectory(self._timeline, t_start, traj.time_from_start, traj.positions, traj.velocities,
+                                       traj.accelerations, max_angle=self._max_angle, max_points=self._max_points,
+                                       max_scheduled=MAX_SCHEDULED, after_ns=t)
+            if past:
+                late.append(t - traj.stamp_ns)
+            return segs
+
+        n = len(traj.positions)
+        self._accept(topics.JOINT_TRAJECTORY, start, f"trajectory of {n} point{'s' if n > 1 else ''}")
+        if late:
+            # throttled: a controller stamping its messages with its own now streams past stamps
+            self.get_logger().warning(f"{topics.JOINT_TRAJECTORY}: header.stamp is {late[0] * 1e-9:.6g} s in the past: "
+                                      "started at arrival instead", throttle_duration_sec=1.0)
 
     # -- live parameters -----------------------------------------------------------------------
     def _apply_parameters(self, params):
@@ -190,9 +236,13 @@ class ServoNode(Node):
             self._max_angle = float(names["max_angle"])
         if "max_frequency_hz" in names:
             self._max_frequency_hz = float(names["max_frequency_hz"])
+        if "max_trajectory_points" in names:
+            self._max_points = int(names["max_trajectory_points"])
         if "zeta_c" in names or "omega_c" in names:
             servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
-            self._start(None, servo)
+            t = self._time()
+            for seg in self._timeline.change_servo(t, servo):
+                self._publish_segment(seg, t)
             self.get_logger().info(f"servo changed to ζ_c={servo.zeta_c}, ω_c={servo.omega_c} rad/s: new segment")
 
 

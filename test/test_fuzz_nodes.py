@@ -25,7 +25,7 @@ from test_wing_node import SEGMENT_QOS, STALE_NS
 
 from efw_ros.core.errors import InputError
 from efw_ros.core.model_sources import wing_modal_model
-from efw_ros.interfaces.wire import SEGMENT_LABEL, cloud_array, decode_segment, stamp_ns
+from efw_ros.interfaces.wire import SEGMENT_LABEL, SEGMENT_V1_LABEL, cloud_array, decode_segment, stamp_ns
 
 BAD_FLOATS = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1.7e308, 4.0, -3.2, 1e9]
 SEED = 20261223
@@ -58,9 +58,9 @@ def bad_sine(rng):
 def bad_segment(rng):
     good = [1000.0, 0.0, 0.0, 0.1, 1.0, 0.0, 0.5, 6.0, 0.0, 0.0]
     kind = rng.integers(7)
-    label, size, data, offset = SEGMENT_LABEL, 10, list(good), 0
+    label, size, data, offset = SEGMENT_V1_LABEL, 10, list(good), 0     # version 1: 10 values
     if kind == 0:
-        label = rng.choice(["", "t0_sec", SEGMENT_LABEL + ",x", "garbage"])
+        label = rng.choice(["", "t0_sec", SEGMENT_LABEL, SEGMENT_V1_LABEL + ",x", "garbage"])
     elif kind == 1:
         size = int(rng.choice([0, 9, 11, 2 ** 31]))
     elif kind == 2:

@@ -29,7 +29,9 @@ from scipy.integrate import solve_ivp
 from efw_ros.core.errors import InputError
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.timeline import NEW_SERVO, RESTARTED, SegmentFollower, Timeline
-from efw_ros.interfaces.wire import SEGMENT_FIELDS, SEGMENT_LABEL, ServoSegment, decode_segment
+from efw_ros.interfaces.wire import SEGMENT_FIELDS, SEGMENT_LABEL, SEGMENT_V1_FIELDS, SEGMENT_V1_LABEL, ServoSegment, decode_segment
+
+LAYOUTS = [(SEGMENT_LABEL, len(SEGMENT_FIELDS)), (SEGMENT_V1_LABEL, len(SEGMENT_V1_FIELDS))]
 
 MS = 1_000_000
 TWO_PI = 2.0 * math.pi
@@ -413,14 +415,15 @@ value = st.one_of(finite, nonfinite, huge, st.integers(-2 ** 40, 2 ** 40).map(fl
 
 @st.composite
 def malformed_segments(draw):
-    good_dims = [(SEGMENT_LABEL, len(SEGMENT_FIELDS))]
-    dims = draw(st.one_of(st.just(good_dims), st.lists(st.tuples(
-        st.one_of(st.just(SEGMENT_LABEL), st.text(max_size=12)), st.integers(0, 2 ** 32 - 1)), max_size=3)))
+    dims = draw(st.one_of(st.sampled_from(LAYOUTS).map(lambda d: [d]), st.lists(st.tuples(
+        st.one_of(st.sampled_from([SEGMENT_LABEL, SEGMENT_V1_LABEL]), st.text(max_size=12)),
+        st.integers(0, 2 ** 32 - 1)), max_size=3)))
     offset = draw(st.one_of(st.just(0), st.integers(0, 2 ** 32 - 1)))
     data = draw(st.lists(value, max_size=24))
-    if draw(st.booleans()) and len(data) >= 10:   # plausible times, to reach the later checks
-        data[0] = float(draw(st.integers(-5, 2 ** 33)))
-        data[1] = float(draw(st.integers(-5, 10 ** 9 + 5)))
+    if draw(st.booleans()) and len(data) >= 4:    # plausible times, to reach the later checks
+        for k in (0, 2):
+            data[k] = float(draw(st.integers(-5, 2 ** 33)))
+            data[k + 1] = float(draw(st.integers(-5, 10 ** 9 + 5)))
     return _msg(dims, offset, data)
 
 
@@ -434,11 +437,14 @@ def test_decode_segment_of_malformed_messages_raises_input_error_only(msg):
     assert all(math.isfinite(v) for v in (seg.gamma0, seg.gamma_dot0, seg.command.offset, seg.servo.omega_c))
 
 
-@given(st.integers(0, 2 ** 33), st.integers(0, 10 ** 9 - 1), st.lists(value, min_size=8, max_size=8))
-def test_decoded_segments_either_fail_or_follow_with_finite_outputs(sec, nsec, values):
-    """Any 10 values in the segment layout: InputError from the decoder or the follower, or a
-    timeline whose outputs are finite (what wing_node publishes)."""
-    msg = _msg([(SEGMENT_LABEL, 10)], 0, [float(sec), float(nsec)] + values)
+@given(st.sampled_from(LAYOUTS), st.integers(0, 2 ** 33), st.integers(0, 10 ** 9 - 1), st.data())
+def test_decoded_segments_either_fail_or_follow_with_finite_outputs(layout, sec, nsec, data):
+    """Any values in a segment layout (version 2 or 1), valid times: InputError from the decoder or
+    the follower, or a timeline whose outputs are finite (what wing_node publishes)."""
+    label, n = layout
+    times = [float(sec), float(nsec)] * (2 if n == len(SEGMENT_FIELDS) else 1)     # t0 (and issued)
+    values = data.draw(st.lists(value, min_size=n - len(times), max_size=n - len(times)))
+    msg = _msg([(label, n)], 0, times + values)
     f = SegmentFollower(np.array([20.0, 90.0]), np.array([0.05, 0.05]), np.array([0.2, -0.05]))
     try:
         f.follow(decode_segment(msg))

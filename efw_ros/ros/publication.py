@@ -5,9 +5,15 @@ from __future__ import annotations
 
 import math
 
-#: segments each node's Timeline keeps (servo_node and wing_node alike): late samples (0.25 s of
-#: SampleGrid catch-up) and a clock jump back are evaluated from them
+#: segments each node's Timeline keeps (servo_node and wing_node alike) of those started by the
+#: present: late samples (0.25 s of SampleGrid catch-up) and a clock jump back are evaluated from
+#: them. A trajectory's pieces scheduled ahead are kept besides (``Timeline._trim``; the wing
+#: knows the servo's present from each segment's issue time)
 HISTORY = 512
+#: segments servo_node schedules ahead at most (trajectory pieces not begun yet): a trajectory of
+#: the largest max_trajectory_points (1000) and a few more; this bounds what both nodes keep
+#: beyond HISTORY
+MAX_SCHEDULED = 1024
 
 class SampleGrid:
     """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].

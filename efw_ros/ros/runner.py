@@ -1,6 +1,12 @@
 """``run_node``: what every efw_ros executable does around its node: initialise rclpy, build the
 node, spin (or run a body), exit 0 on SIGINT/SIGTERM and 2 with one clear FATAL line on bad
-parameters or ROS arguments, and shut down cleanly."""
+parameters or ROS arguments, and shut down cleanly.
+
+Signals (``stopping``): ``rclpy.init`` is called with ``SignalHandlerOptions.NO`` and
+``install_stop_handlers`` makes SIGINT and SIGTERM only set a stop flag, so one or several signals
+at any spacing, during start-up (node construction), spinning or shut-down (``destroy_node``) all
+end in the same orderly exit: the spin loop (or a body polling ``stop_requested``) returns within
+``SPIN_PERIOD``, the node is destroyed, the context shut down, then ``ignore_signals``."""
 from __future__ import annotations
 
 import sys
@@ -8,9 +14,28 @@ from typing import Callable, Optional, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from ..core.errors import InputError
+from ..stopping import ignore_signals, install_stop_handlers, stop_requested
+from .parameters import check_overrides
+
+#: longest wait of the spin loop [s]: a signal is acted on within this time
+SPIN_PERIOD = 0.05
+
+def spin_until_stopped(node, executor=None) -> None:
+    """Spin ``node`` until a signal sets the stop flag or its context is shut down."""
+    own = executor is None
+    if own:
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    try:
+        while not stop_requested() and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
+    finally:
+        if own:
+            executor.shutdown(timeout_sec=0.5)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -21,13 +46,15 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
              body: Optional[Callable[[object], int]] = None, interrupted: int = 0) -> int:
     """Initialise rclpy, build the node, run it and shut down cleanly.
 
-    ``body(node) -> status`` runs the node (default: spin until SIGINT/SIGTERM, status 0).
-    Returns ``interrupted`` after a signal or an external shutdown, 2 after bad parameters or
-    ROS arguments (a malformed parameter file, a missing modes file, a value out of range),
-    logged as one FATAL line naming the parameter."""
+    ``body(node) -> status`` runs the node (default: spin until SIGINT/SIGTERM, status 0); a body
+    polls ``stop_requested()``. Returns ``interrupted`` after a signal or an external shutdown, 2
+    after bad parameters or ROS arguments (a malformed parameter file, a missing modes file, a
+    value out of range, an override naming no declared parameter), logged as one FATAL line
+    naming the parameter."""
+    install_stop_handlers()
     logger = rclpy.logging.get_logger(name)
     try:
-        rclpy.init(args=list(sys.argv if args is None else args))
+        rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl rejects the arguments (e.g. a malformed --params-file)
         logger.fatal(f"bad ROS arguments: {_one_line(exc)}")
         return 2
@@ -35,18 +62,21 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
     status = 0
     try:
         node = make_node()
+        check_overrides(node)
         if body is None:
-            rclpy.spin(node)
+            spin_until_stopped(node)
         else:
             status = body(node)
+        if stop_requested():
+            status = interrupted
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted
     except (InputError, ParameterException, FileNotFoundError) as exc:
         logger.fatal(f"bad parameter: {_one_line(exc)}")
         status = 2
     except Exception:
-        # a signal shut the context down while a callback was publishing (rcl then raises
-        # "publisher's context is invalid" or fails to build the wait set): a clean exit
+        # the context was shut down from outside while a callback was publishing (rcl then
+        # raises "publisher's context is invalid" or fails to build the wait set): a clean exit
         if rclpy.ok():
             raise
         status = interrupted
@@ -57,4 +87,5 @@ def run_node(make_node: Callable[[], object], name: str, args: Optional[Sequence
             except Exception:
                 pass
         rclpy.try_shutdown()
+        ignore_signals()
     return status

@@ -126,6 +126,11 @@ def floats(lo, hi):
     return st.floats(lo, hi, allow_subnormal=False)
 
 
+def zero_or(lo, hi):
+    """0, or ±[lo, hi]."""
+    return st.one_of(st.just(0.0), floats(lo, hi), floats(-hi, -lo))
+
+
 finite = st.floats(allow_nan=False, allow_infinity=False)
 nonfinite = st.sampled_from([math.nan, math.inf, -math.inf])
 huge = st.sampled_from([1e30, -1e30, 1e300, -1e300, 1.7e308, 5e-324])
@@ -214,8 +219,9 @@ def test_random_command_streams_equal_the_integration_and_bad_input_changes_noth
     n = modes[0].size
     t0 = draw(st.integers(0, 2 ** 62), label="t0_ns")
     g0, gd0 = draw(floats(-1.0, 1.0)), draw(floats(-3.0, 3.0))
-    eta0 = np.array(draw(st.lists(floats(-1e-3, 1e-3), min_size=n, max_size=n)))
-    ed0 = np.array(draw(st.lists(floats(-1e-2, 1e-2), min_size=n, max_size=n)))
+    # 0 or at least 1e-4 of the range: a 1e-112 modal state only tests the reference's atol
+    eta0 = np.array(draw(st.lists(zero_or(1e-7, 1e-3), min_size=n, max_size=n)))
+    ed0 = np.array(draw(st.lists(zero_or(1e-6, 1e-2), min_size=n, max_size=n)))
     first = draw(commands(tuple(modes[0]) + (servo.omega_c,)), label="initial command")
     tl = Timeline(servo, *modes, t0_ns=t0, gamma0=g0, gamma_dot0=gd0, eta0=eta0, eta_dot0=ed0,
                   initial_command=first)

@@ -1,26 +1,35 @@
-"""wing_node cost and latency: CPU load (from /proc/<pid>/stat) at 100 Hz and 1 kHz for the
-416-node wing (config/rrs_wing.yaml, 25×15 elements) and a 100×60 mesh, and the latency from a
-command to the first wing message that reflects it. Prints a table.
+"""wing_node's CPU against the rclpy floor, old and new side by side, RSS, and latency.
 
-    .venv/bin/python bench/bench_nodes.py [--seconds 5] [--commands 10]
+1. CPU (from /proc/<pid>/stat) of wing_node with every output it publishes by default
+   (wing/points, wing/modal_state, wing/hinge_wrench, wing/mesh at 20 Hz, /diagnostics at 1 Hz)
+   for the 416-node wing (config/rrs_wing.yaml) at 1 kHz and 100 Hz, against a minimal rclpy
+   node (``--floor``, in this file) that publishes pre-serialised messages of the same types,
+   sizes and QoS at the same rate on the same stamp grid (catching up missed samples as
+   wing_node does), with one timer and rclpy's SingleThreadedExecutor like the nodes. The new
+   wing_node (this tree), the old one (``--old-rev``, extracted with ``git archive``, default
+   the branch point) and the floor run at the same time, each in its own namespace, fed by one
+   servo_node (publishing joint_states at the same rate, a new sine commanded every second); this process reads every output of every node
+   (raw, no executor) and checks the rates from the stamps. CPU per window, the ratio to the
+   floor per window; medians printed.
+2. RSS of servo_node and both wing_nodes over the same run (start, end, max).
+3. Latency (``--latency``): from publishing a step command to the servo's segment and the
+   first wing message that reflects it (as before).
 
-The nodes run as separate processes next to this one (servo_node at 200 Hz runs a 2 Hz sine
-during the CPU window). Latency: a step command is published; the first wing/modal_state
-(published right after the cloud of the same tick) whose η equals the closed form with that
-command's segment, rather than without it, marks its arrival (both in this process's monotonic
-clock). It is bounded below by the transport and above by one publication period.
+    .venv/bin/python bench/bench_nodes.py [--windows 6] [--seconds 10] [--old-rev REV] [--latency]
 """
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import statistics
+import struct
+import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -29,33 +38,256 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(int.from_bytes(os.urandom(1), "little") % 100 + 1))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="efw_bench_log_"))
 
-from nodetools import RosHarness, reference_timeline, start_node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
-from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
-
-from efw_ros.core.model_sources import wing_modal_model  # noqa: E402
-from efw_ros.interfaces.wire import decode_segment, stamp_ns  # noqa: E402
-
-SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: the code the "old" column runs: main before the perf lane
+OLD_REV = "b2d4576"
+MESH_RATE_HZ = 20.0
+OUTPUTS = ("wing/points", "wing/modal_state", "wing/hinge_wrench", "wing/mesh")
+MiB = 1024 * 1024
 
 
-def cpu_percent(proc, seconds):
-    c0, t0 = proc.cpu_seconds(), time.monotonic()
-    time.sleep(seconds)
-    return 100.0 * (proc.cpu_seconds() - c0) / (time.monotonic() - t0)
+# -- the floor: a minimal rclpy node publishing pre-serialised messages ---------------------------
+def floor_main(rate: float) -> int:
+    """Publish pre-built, pre-serialised messages of wing_node's types, sizes and QoS on the
+    stamp grid of ``rate`` (one timer; missed grid stamps caught up, at most 0.25 s)."""
+    import numpy as np
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState, PointCloud2
+    from visualization_msgs.msg import Marker
+
+    from efw_ros.core.model_sources import wing_modal_model
+    from efw_ros.core.surface import SurfaceMesh, quad_elements
+    from efw_ros.ros import messages as m
+    from efw_ros.ros.qos import diagnostics_qos, mesh_qos, output_qos
+
+    model = wing_modal_model(cache_dir=os.environ.get("EFW_BENCH_CACHE", ""))
+    n, k = model.n_nodes, model.n_modes
+    n_vertices = SurfaceMesh(quad_elements(model), "right", 0.05).n_vertices
+    rng = np.random.default_rng(0)
+    cloud = serialize_message(m.point_cloud(1, "wing_hinge", rng.normal(size=(n, 3)), rng.normal(size=n)))
+    modal = serialize_message(m.joint_state(1, [f"mode_{r + 1}" for r in range(k)], rng.normal(size=k),
+                                            rng.normal(size=k), frame_id="wing_hinge"))
+    wrench = serialize_message(m.wrench_stamped(1, "wing_hinge", rng.normal(size=6)))
+    mesh = serialize_message(m.triangle_marker(1, "wing_hinge", rng.normal(size=(n_vertices, 3)),
+                                               rng.uniform(size=(n_vertices, 4))))
+    diag = serialize_message(m.diagnostic_array(1, "/floor/floor_node: wing", "flap_joint", 0, "OK",
+                                                [(f"key number {i}", "0.1234") for i in range(15)]))
+    rclpy.init()
+    node = rclpy.create_node("floor_node")
+    rel = output_qos("reliable")
+    pubs = [node.create_publisher(PointCloud2, "wing/points", rel), node.create_publisher(JointState,
+            "wing/modal_state", rel), node.create_publisher(WrenchStamped, "wing/hinge_wrench", rel)]
+    mesh_pub = node.create_publisher(Marker, "wing/mesh", mesh_qos("reliable"))
+    diag_pub = node.create_publisher(DiagnosticArray, "/diagnostics", diagnostics_qos())
+    per_sample = list(zip(pubs, (cloud, modal, wrench)))
+    period = max(1, round(1e9 / rate))
+    mesh_every = max(1, round(rate / MESH_RATE_HZ))
+    diag_every = max(1, round(rate))
+    burst = max(1, int(0.25 * rate + 0.999))
+    clock = node.get_clock()
+    last = [None]
+
+    def tick():
+        now = clock.now().nanoseconds
+        newest = now // period * period
+        first = newest if last[0] is None else max(last[0] + period, newest - (burst - 1) * period)
+        last[0] = max(newest, last[0] or 0)
+        for t in range(first, newest + 1, period):
+            for pub, data in per_sample:
+                pub.publish(data)
+            j = t // period
+            if j % mesh_every == 0:
+                mesh_pub.publish(mesh)
+            if j % diag_every == 0:
+                diag_pub.publish(diag)
+
+    node.create_timer(1.0 / rate, tick)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
-def run_case(wing_config, rate, seconds, n_commands, cache_dir):
-    model = wing_modal_model(wing_config=wing_config, cache_dir=cache_dir)
-    params = {"publish_rate_hz": float(rate), "cache_dir": cache_dir}
-    if wing_config:
-        params["wing_config"] = wing_config
+# -- the run ---------------------------------------------------------------------------------------
+def old_tree(rev: str) -> Path:
+    d = Path(tempfile.mkdtemp(prefix="efw_old_"))
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "efw_ros"], capture_output=True,
+                          check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tf:
+        tf.extractall(d)
+    return d
+
+
+class Reader:
+    """Raw subscriptions to every output of one namespace, drained without an executor: message
+    counts and the stamps of wing/modal_state."""
+
+    def __init__(self, node, ns: str):
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState, PointCloud2
+        from visualization_msgs.msg import Marker
+        types = dict(zip(OUTPUTS, (PointCloud2, JointState, WrenchStamped, Marker)))
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.subs = {t: node.create_subscription(types[t], f"{ns}/{t}", lambda _m: None, qos,
+                                                 raw=True) for t in OUTPUTS}
+        self.counts = dict.fromkeys(OUTPUTS, 0)
+        self.stamps = []
+
+    def drain(self):
+        for topic, sub in self.subs.items():
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                self.counts[topic] += 1
+                if topic == "wing/modal_state":
+                    sec, nsec = struct.unpack_from("<iI", taken[0], 4)
+                    self.stamps.append(sec * 1_000_000_000 + nsec)
+
+
+def sample_rss(procs, rss):
+    for name, p in procs.items():
+        rss.setdefault(name, []).append(p.rss_bytes())
+
+
+def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -> dict:
+    import rclpy
+    from nodetools import start_node
+    from std_msgs.msg import Float64MultiArray
+    env = {"EFW_BENCH_CACHE": cache, "OPENBLAS_NUM_THREADS": "1"}
+    wing_params = {"publish_rate_hz": float(rate), "cache_dir": cache, "segment_topic": "/servo/segment"}
+    procs = {"servo": start_node("efw_ros.ros.servo_node", {"publish_rate_hz": float(rate)}, env=env)}
+    procs["new"] = start_node("efw_ros.ros.wing_node", wing_params, extra_args=["-r", "__ns:=/new"], env=env)
+    procs["old"] = start_node("efw_ros.ros.wing_node", wing_params, extra_args=["-r", "__ns:=/old"], cwd=old,
+                              env=dict(env, PYTHONPATH=str(old)))
+    procs["floor"] = start_node("bench_nodes", cwd=ROOT / "bench", env=env,
+                                args=["--floor", str(rate), "--ros-args", "-r", "__ns:=/floor"])
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("bench_nodes_reader", context=ctx)
+    try:
+        readers = {ns: Reader(node, f"/{ns}") for ns in ("new", "old", "floor")}
+        sine = node.create_publisher(Float64MultiArray, "flap_sine_cmd", 10)
+        end = time.monotonic() + 180
+        while not all(r.counts["wing/modal_state"] >= 5 for r in readers.values()):
+            for name, p in procs.items():
+                if not p.alive():
+                    raise RuntimeError(f"{name} exited:\n{p.output()}")
+            if time.monotonic() > end:
+                raise RuntimeError("nodes did not start: " + ", ".join(
+                    f"{ns} {r.counts['wing/modal_state']}" for ns, r in readers.items()))
+            sine.publish(Float64MultiArray(data=[0.3, 2.0]))
+            time.sleep(0.1)
+            for r in readers.values():
+                r.drain()
+        rows, rss = [], {}
+        sample_rss(procs, rss)
+        load0 = os.getloadavg()[0]
+        freq = 2.0
+        next_cmd = time.monotonic()
+        for _ in range(windows):
+            for r in readers.values():
+                r.drain()
+                r.stamps.clear()
+                r.counts = dict.fromkeys(OUTPUTS, 0)
+            c0 = {k: p.cpu_seconds() for k, p in procs.items()}
+            t0 = time.monotonic()
+            next_rss = t0 + 1.0
+            while time.monotonic() - t0 < seconds:
+                now = time.monotonic()
+                if now >= next_cmd:                  # a new sine every second: segments keep coming
+                    freq = 2.0 + (freq - 1.5) % 1.0
+                    sine.publish(Float64MultiArray(data=[0.3, freq]))
+                    next_cmd += 1.0
+                if now >= next_rss:
+                    sample_rss(procs, rss)
+                    next_rss += 1.0
+                for r in readers.values():
+                    r.drain()
+                time.sleep(0.02)
+            dt = time.monotonic() - t0
+            row = {k: 100.0 * (p.cpu_seconds() - c0[k]) / dt for k, p in procs.items()}
+            for ns, r in readers.items():
+                # distinct stamps per second (the floor's are all one: its count)
+                row[f"{ns}_rate"] = (len(set(r.stamps)) if ns != "floor" else r.counts["wing/modal_state"]) / dt
+                row[f"{ns}_counts"] = dict(r.counts)
+                row[f"{ns}_dt"] = dt
+            rows.append(row)
+        sample_rss(procs, rss)
+        for name, p in procs.items():
+            if not p.alive():
+                raise RuntimeError(f"{name} exited during the run:\n{p.output()}")
+        return dict(rate=rate, rows=rows, rss=rss, load=(load0, os.getloadavg()[0]))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        for p in procs.values():
+            p.close()
+
+
+def med(v):
+    return statistics.median(v) if v else float("nan")
+
+
+def print_cpu(res: dict, old_rev: str) -> None:
+    rows = res["rows"]
+    rate = res["rate"]
+    print(f"\nwing_node at {rate:g} Hz, 416 nodes, every default output; {len(rows)} windows; load average "
+          f"{res['load'][0]:.1f} -> {res['load'][1]:.1f} on {os.cpu_count()} CPUs")
+    print(f"  {'window':>6} {'floor %':>8} {'new %':>7} {'old %':>7} {'new/floor':>10} {'old/floor':>10} "
+          f"{'servo %':>8}   samples/s floor new old")
+    for i, r in enumerate(rows):
+        print(f"  {i + 1:>6} {r['floor']:8.1f} {r['new']:7.1f} {r['old']:7.1f} {r['new'] / r['floor']:10.2f} "
+              f"{r['old'] / r['floor']:10.2f} {r['servo']:8.1f}   {r['floor_rate']:.0f} {r['new_rate']:.0f} "
+              f"{r['old_rate']:.0f}")
+    nf = [r["new"] / r["floor"] for r in rows]
+    of = [r["old"] / r["floor"] for r in rows]
+    print(f"  median {med([r['floor'] for r in rows]):8.1f} {med([r['new'] for r in rows]):7.1f} "
+          f"{med([r['old'] for r in rows]):7.1f} {med(nf):10.2f} {med(of):10.2f} {med([r['servo'] for r in rows]):8.1f}")
+    last = rows[-1]
+    for ns in ("floor", "new", "old"):
+        c = last[f"{ns}_counts"]
+        print(f"  {ns:>5} messages/s in the last window: " + ", ".join(
+            f"{t.split('/')[-1]} {c[t] / last[f'{ns}_dt']:.0f}" for t in OUTPUTS))
+    print(f"  (old: {old_rev})")
+
+
+def print_rss(res: dict) -> None:
+    rss = res["rss"]
+    span = len(res["rows"])
+    print(f"  RSS over the run at {res['rate']:g} Hz ({len(rss['servo']) - 1} s of samples, {span} windows) [MiB]: "
+          "start, end, max, end - start")
+    for name in ("servo", "new", "old", "floor"):
+        v = rss[name]
+        print(f"    {name:>6}: {v[0] / MiB:7.1f} {v[-1] / MiB:7.1f} {max(v) / MiB:7.1f} {(v[-1] - v[0]) / MiB:+6.1f}")
+
+
+# -- latency (section 3) -----------------------------------------------------------------------------
+def run_latency(rate, n_commands, cache_dir):
+    import numpy as np
+    from nodetools import RosHarness, reference_timeline, start_node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState, PointCloud2
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from efw_ros.core.model_sources import wing_modal_model
+    from efw_ros.interfaces.wire import decode_segment, stamp_ns
+    seg_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    model = wing_modal_model(cache_dir=cache_dir)
     servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
-    wing = start_node("efw_ros.ros.wing_node", params)
+    wing = start_node("efw_ros.ros.wing_node", {"publish_rate_hz": float(rate), "cache_dir": cache_dir})
     ros = RosHarness("bench_nodes")
     try:
-        segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
+        segs = ros.subscribe("servo/segment", Float64MultiArray, seg_qos)
         modal = ros.subscribe("wing/modal_state", JointState, 1000)
         _points = ros.subscribe("wing/points", PointCloud2, 100, raw=True)   # a reader, as in use
         angle = ros.publisher("flap_angle_cmd", Float64, QoSProfile(depth=10))
@@ -64,7 +296,6 @@ def run_case(wing_config, rate, seconds, n_commands, cache_dir):
             raise RuntimeError(f"nodes did not start:\n{wing.output()}")
         sine.publish(Float64MultiArray(data=[0.3, 2.0]))
         time.sleep(1.0)
-        cpu_wing = cpu_percent(wing, seconds)
         latencies, seg_latencies = [], []
         for k in range(n_commands):
             n_seg = len(segs)
@@ -76,7 +307,6 @@ def run_case(wing_config, rate, seconds, n_commands, cache_dir):
                 raise RuntimeError("no segment")
             seg_latencies.append((segs.items[n_seg][0] - t_sent) * 1e-6)
             seg_list = [decode_segment(m) for m in segs.messages]
-            # the wing's own history (its first segment is the servo's initial hold, as here)
             tl_new = reference_timeline(seg_list, model)
             tl_old = reference_timeline(seg_list[:-1], model)
             new = seg_list[-1]
@@ -91,44 +321,54 @@ def run_case(wing_config, rate, seconds, n_commands, cache_dir):
                     latencies.append((t_recv - t_sent) * 1e-6)
                     break
             time.sleep(0.05)
-        return dict(nodes=model.n_nodes, rate=rate, cpu=cpu_wing, lat=latencies, seg_lat=seg_latencies,
-                    cloud_kb=model.n_nodes * 16 / 1024)
+        return latencies, seg_latencies
     finally:
         ros.close()
         servo.close()
         wing.close()
 
 
+def span(v):
+    if not v:
+        return "n/a"
+    return f"{statistics.median(v):.2f} [{min(v):.2f}, {max(v):.2f}]"
+
+
 def main(argv=None):
+    if argv is None and len(sys.argv) > 2 and sys.argv[1] == "--floor":
+        return floor_main(float(sys.argv[2]))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=5.0, help="CPU measurement window per case [s]")
-    ap.add_argument("--commands", type=int, default=10, help="step commands per case for the latency")
+    ap.add_argument("--windows", type=int, default=6, help="CPU windows per rate")
+    ap.add_argument("--seconds", type=float, default=10.0, help="length of a CPU window [s]")
+    ap.add_argument("--rates", type=float, nargs="+", default=[1000.0, 100.0])
+    ap.add_argument("--old-rev", default=OLD_REV, help="git revision of the old column (default %(default)s)")
+    ap.add_argument("--latency", action="store_true", help="also the command-to-wing latency (section 3)")
+    ap.add_argument("--commands", type=int, default=10, help="step commands per rate for the latency")
     args = ap.parse_args(argv)
     cache = os.environ.get("EFW_CACHE_DIR") or str(Path(tempfile.gettempdir()) / "efw_bench_cache")
-    big = Path(tempfile.mkdtemp(prefix="efw_bench_")) / "wing_100x60.yaml"
-    big.write_text((ROOT / "config" / "rrs_wing.yaml").read_text().replace("span_elements: 25", "span_elements: 100")
-                   .replace("chord_elements: 15", "chord_elements: 60"))
-    rows = []
-    for label, cfg in (("rrs_wing 25×15", ""), ("100×60 mesh", str(big))):
-        for rate in (100, 1000):
-            r = run_case(cfg, rate, args.seconds, args.commands, cache)
-            r["label"] = label
-            rows.append(r)
-            print(f"  {label} at {rate} Hz done", file=sys.stderr)
-    print(f"\nwing_node (10 modes, servo_node at 200 Hz running a 2 Hz sine; {os.cpu_count()} CPUs)")
-    print("latency: from publishing a step command to receiving (here) the servo's segment, and the")
-    print("first wing message that reflects it; median [min, max] in ms over n commands")
-    print(f"{'mesh':<16} {'nodes':>6} {'cloud KiB':>9} {'rate Hz':>8} {'CPU %':>6} "
-          f"{'cmd->segment':>22} {'cmd->wing message':>22} {'n':>3}")
-
-    def span(v):
-        if not v:
-            return "n/a"
-        return f"{statistics.median(v):.2f} [{min(v):.2f}, {max(v):.2f}]"
-
-    for r in rows:
-        print(f"{r['label']:<16} {r['nodes']:>6} {r['cloud_kb']:>9.1f} {r['rate']:>8} {r['cpu']:>6.1f} "
-              f"{span(r['seg_lat']):>22} {span(r['lat']):>22} {len(r['lat']):>3}")
+    from efw_ros.core.model_sources import wing_modal_model
+    wing_modal_model(cache_dir=cache)       # solve once before the nodes start (they share the cache)
+    old = old_tree(args.old_rev)
+    results = []
+    for rate in args.rates:
+        res = run_rate(rate, args.windows, args.seconds, old, cache)
+        print_cpu(res, args.old_rev)
+        print_rss(res)
+        results.append(res)
+    if args.latency:
+        print("\nlatency: from publishing a step command to receiving (here) the servo's segment, and the first")
+        print("wing message that reflects it; median [min, max] in ms")
+        for rate in args.rates:
+            lat, seg = run_latency(rate, args.commands, cache)
+            print(f"  {rate:g} Hz: cmd->segment {span(seg)}, cmd->wing message {span(lat)} ({len(lat)} of "
+                  f"{args.commands})")
+    print("\nsummary: median CPU [% of a core] and ratio to the floor (same run)")
+    print(f"  {'rate':>7} {'floor':>6} {'old':>6} {'new':>6} {'old/floor':>10} {'new/floor':>10}")
+    for res in results:
+        rows = res["rows"]
+        print(f"  {res['rate']:>5g}Hz {med([r['floor'] for r in rows]):6.1f} {med([r['old'] for r in rows]):6.1f} "
+              f"{med([r['new'] for r in rows]):6.1f} {med([r['old'] / r['floor'] for r in rows]):10.2f} "
+              f"{med([r['new'] / r['floor'] for r in rows]):10.2f}")
     return 0
 
 

@@ -19,11 +19,13 @@ The linear model's validity, over the last period (thresholds ``ValidityLimits``
   scenario (12.5 %) passes.
 Operation:
 - wing: WARN while no segment has arrived (nothing is published), when a segment was missed
-  (re-synchronised) in the period, or when more than 10 % of the period's samples were published
+  (re-synchronised) or lost before the node took it (counted from the publication sequence
+  numbers, ``ros.intake``) in the period, or when more than 10 % of the period's samples were published
   at least one period after their stamp (the node does not keep its rate: the grid catches up);
   ERROR when samples could not be published at all (older than the kept history).
 - servo: WARN when a command was rejected in the period; ERROR when commands were lost
-  (command-queue overflow) or samples could not be published.
+  (command-queue overflow or transport, counted from the publication sequence numbers by the
+  command intake, ``ros.intake``) or samples could not be published.
 """
 from __future__ import annotations
 
@@ -63,10 +65,12 @@ def _worst(problems: List[Tuple[int, str]]) -> Tuple[int, str]:
 
 
 def wing_level(*, started: bool, samples: int, late: int, unpublished: int, resynchronised: int,
-               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS) -> Tuple[int, str]:
+               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS,
+               lost: int = 0) -> Tuple[int, str]:
     """(level, message) of a wing over one period: ``samples`` published, ``late`` of them at
     least a period after their stamp, ``unpublished`` not published, ``resynchronised`` segments
-    missed; ``centrifugal`` = peak γ̇²/ω₁², ``deflection`` = peak |w|/span."""
+    missed, ``lost`` segments lost before the node took them; ``centrifugal`` = peak γ̇²/ω₁²,
+    ``deflection`` = peak |w|/span."""
     if not started:
         return WARN, "waiting for the servo's segments: nothing published"
     problems = []
@@ -81,6 +85,8 @@ def wing_level(*, started: bool, samples: int, late: int, unpublished: int, resy
         problems.append((WARN, f"{late} of {samples} samples published a period or more late"))
     if resynchronised:
         problems.append((WARN, f"{resynchronised} segment(s) missed (re-synchronised)"))
+    if lost:
+        problems.append((WARN, f"{lost} segment(s) lost before the node took them"))
     return _worst(problems)
 
 
@@ -111,7 +117,8 @@ def _ms(ns: float) -> str:
 
 class WingHealth:
     """wing_node's counts: ``sample`` per published sample, ``unpublished`` per sample that could
-    not be, ``segment`` per chained segment; ``report()`` closes the period."""
+    not be, ``segment`` per chained segment, ``lost(n)`` per batch of segments lost before the
+    node took them; ``report()`` closes the period."""
 
     def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS):
         self.period_ns = int(period_ns)
@@ -120,10 +127,11 @@ class WingHealth:
         self.limits = limits
         self.started = False
         self.total_segments = self.total_resynchronised = self.total_samples = self.total_unpublished = 0
+        self.total_lost = 0
         self._reset()
 
     def _reset(self):
-        self.samples = self.late = self.unpublished_samples = self.resynchronised = 0
+        self.samples = self.late = self.unpublished_samples = self.resynchronised = self.lost_segments = 0
         self.lag_sum_ns = self.max_lag_ns = 0
         self.peak_gamma_dot_sq = self.peak_abs_w = 0.0
 
@@ -143,6 +151,10 @@ class WingHealth:
     def unpublished(self) -> None:
         self.unpublished_samples += 1
 
+    def lost(self, n: int = 1) -> None:
+        self.lost_segments += n
+        self.total_lost += n
+
     def segment(self, resynchronised: bool) -> None:
         self.started = True
         self.total_segments += 1
@@ -155,7 +167,8 @@ class WingHealth:
         deflection = self.peak_abs_w / self.span
         level, message = wing_level(started=self.started, samples=self.samples, late=self.late,
                                     unpublished=self.unpublished_samples, resynchronised=self.resynchronised,
-                                    centrifugal=centrifugal, deflection=deflection, limits=self.limits)
+                                    centrifugal=centrifugal, deflection=deflection, limits=self.limits,
+                                    lost=self.lost_segments)
         self.total_samples += self.samples
         self.total_unpublished += self.unpublished_samples
         mean = self.lag_sum_ns / self.samples if self.samples else 0.0
@@ -163,6 +176,7 @@ class WingHealth:
         values = (
             ("segments chained", str(self.total_segments)),
             ("segments re-synchronised", str(self.total_resynchronised)),
+            ("segments lost", str(self.total_lost)),
             ("samples published (last period)", str(self.samples)),
             ("samples late (last period)", str(self.late)),
             ("samples not published (last period)", str(self.unpublished_samples)),
@@ -183,8 +197,9 @@ class WingHealth:
 
 class ServoHealth:
     """servo_node's counts: commands ``accepted``/``rejected``, ``segments`` published, samples
-    ``unpublished``, the current command (a text), and ``overflows``, the commands lost to the
-    command queue (counted by the command intake; 0 until it can tell)."""
+    ``unpublished``, the current command (a text), and ``overflows``, the commands lost before
+    the node took them (the command queue overflowed, or the transport dropped them), counted by
+    the command intake (``ros.intake.Intake``) from the publication sequence numbers."""
 
     def __init__(self):
         self.accepted = self.rejected_total = self.segments = self.overflows_total = self.unpublished_total = 0

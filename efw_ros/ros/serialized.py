@@ -101,6 +101,13 @@ class MessageTemplate:
         self._stamp[0] = t // NS_PER_S
         self._stamp[1] = t % NS_PER_S
 
+    def stamp_parts(self, sec: int, nanosec: int) -> None:
+        """Write the header stamp as (sec, nanosec) = divmod(t_ns, 10⁹), computed once for
+        several templates of one sample."""
+        st = self._stamp
+        st[0] = sec
+        st[1] = nanosec
+
     def bytes(self) -> bytes:
         """The serialised message as it stands (a copy: the buffer can be reused at once)."""
         return self.payload.tobytes()

@@ -26,6 +26,7 @@ from ..core.timeline import TRUNCATED, Timeline
 from ..interfaces import topics
 from ..interfaces.health import ServoHealth, command_text
 from ..interfaces.wire import FLAP_JOINT
+from .intake import Intake
 from .messages import diagnostic_array, encode_segment, joint_state
 from .parameters import declare
 from .publication import HISTORY, sample_grid
@@ -77,8 +78,11 @@ class ServoNode(Node):
 
         self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
-        self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
-        self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
+        # every waiting command in one callback, the lost ones counted (ros.intake)
+        self._intakes = [Intake(self, Float64, topics.ANGLE_CMD, COMMAND_DEPTH, self._commands(topics.ANGLE_CMD,
+                                                                                           self._on_angle)),
+                         Intake(self, Float64MultiArray, topics.SINE_CMD, COMMAND_DEPTH,
+                                self._commands(topics.SINE_CMD, self._on_sine))]
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -151,6 +155,20 @@ class ServoNode(Node):
             self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
 
     # -- commands ------------------------------------------------------------------------------
+    def _commands(self, topic: str, handle):
+        """The ``Intake`` callback of ``topic``: report the commands lost before the batch, then
+        handle each command in order."""
+        def on_messages(msgs, lost):
+            if lost:
+                self.health.overflow(lost)
+                self.get_logger().warning(
+                    f"{topic}: {lost} command(s) lost before this node could take them "
+                    f"({self.health.overflows_total} so far; publication sequence numbers): the command queue "
+                    f"(keep last {COMMAND_DEPTH}) overflowed or the transport dropped them", throttle_duration_sec=1.0)
+            for m in msgs:
+                handle(m)
+        return on_messages
+
     def _reject(self, topic: str, reason: str):
         self.health.reject()
         self.get_logger().warning(f"{topic} rejected: {reason}; command unchanged")

@@ -9,7 +9,7 @@ Eq. 58–62), ``wing/modal_state`` (JointState mode_1..mode_n: η_r, η̇_r) and
 ``wing/hinge_wrench`` (the hinge's wrench on the wing), stamped with the exact evaluation time,
 and every k-th sample ``wing/mesh`` (the surface at ``mesh_rate_hz``): ``ros.wing_outputs``.
 ``side`` 'left' makes it the mirror image. Nothing is published before the first segment.
-``/diagnostics`` at 1 Hz. Topics, QoS, parameters, frames: docs/nodes.md.
+``/diagnostics`` at 1 Hz, from the same (one) timer. Topics, QoS, parameters, frames: docs/nodes.md.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, S
 from ..interfaces import topics
 from ..interfaces.health import WingHealth
 from ..interfaces.wire import FLAP_JOINT, decode_segment
-from .intake import take_pending
+from .intake import Intake
 from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, sample_grid
@@ -42,6 +42,7 @@ SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1
 #: joiner receives the servo's transient-local history (up to SEGMENT_HISTORY segments) as a burst,
 #: and a cloud published in the middle of it would show a command that the history already replaced
 STARTUP_QUIET_NS = 50_000_000
+DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # /diagnostics from the publication timer, once a second
 
 
 class WingNode(Node):
@@ -96,7 +97,10 @@ class WingNode(Node):
         # the grid is anchored just before its timer starts (the timer's phase); the outputs are
         # built afterwards (their templates take ~0.1 s), before the first callback can run (spin)
         self._grid = sample_grid(self, p["publish_rate_hz"])
-        self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
+        # one timer (each timer is one more entity rclpy's executor handles at every wake-up): the
+        # publication grid's, at least once a second for the diagnostics
+        self._clock = self.get_clock()
+        self.create_timer(min(1.0 / p["publish_rate_hz"], 1.0), self._tick)
         period_ns = self._grid.period_ns
         mesh_every, elements = 0, None
         color_range = p["mesh_color_range_m"] or default_color_range(model)
@@ -114,9 +118,9 @@ class WingNode(Node):
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
         self._hardware_id = p["joint_name"]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
-        self._segment_sub = self.create_subscription(Float64MultiArray, p["segment_topic"], self._on_segment,
-                                                     segment_subscription_qos(SEGMENT_QUEUE))
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._segments = Intake(self, Float64MultiArray, p["segment_topic"], segment_subscription_qos(SEGMENT_QUEUE),
+                                self._on_segments)
+        self._next_diag_ns = int(self._clock.now().nanoseconds) + DIAGNOSTICS_PERIOD_NS
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
                 else "no wing/mesh")
         log.info(f"{side} wing: {model.n_modes} modes ({model.source}, f1={model.frequencies_hz[0]:.4g} Hz), "
@@ -129,10 +133,16 @@ class WingNode(Node):
         """Segments whose servo state disagreed with the wing's (one was missed)."""
         return self._follower.resynchronised
 
-    def _on_segment(self, msg):
-        """Decode ``msg`` and every segment waiting behind it (``take_pending``): a burst is
-        chained by one tick, never split by it."""
-        for m in (msg, *take_pending(self._segment_sub)):
+    def _on_segments(self, msgs, lost):
+        """Decode the segments delivered at once (``ros.intake.Intake``: the one delivered and
+        every one waiting behind it): a burst is chained by one tick, never split by it. Segments
+        lost before them (publication sequence numbers) are counted and warned about."""
+        if lost:
+            self._health.lost(lost)
+            self.get_logger().warning(f"{lost} segment(s) lost before this node could take them "
+                                      f"({self._segments.lost} so far): the modes miss them; the next one "
+                                      "re-synchronises the servo state", throttle_duration_sec=1.0)
+        for m in msgs:
             try:
                 self._pending.append(decode_segment(m))
             except InputError as exc:
@@ -181,10 +191,16 @@ class WingNode(Node):
 
     # -- output --------------------------------------------------------------------------------
     def _tick(self):
-        self._apply_pending()
+        now = self._clock.now().nanoseconds
+        nd = self._next_diag_ns
+        if now >= nd or now < nd - DIAGNOSTICS_PERIOD_NS:     # due, or the clock jumped back
+            # a second on: on schedule, or from now after a jump or a stall of more than a second
+            self._next_diag_ns = (nd if nd <= now < nd + DIAGNOSTICS_PERIOD_NS else now) + DIAGNOSTICS_PERIOD_NS
+            self._publish_diagnostics(now)
+        if self._pending:
+            self._apply_pending()
         if self._follower.timeline is None:
             return
-        now = int(self.get_clock().now().nanoseconds)
         if not self._published and 0 < self._quiet_from_ns - now <= STARTUP_QUIET_NS:
             return  # the first segments may still be arriving (a late joiner's history)
         if now < self._last_ns:
@@ -203,9 +219,8 @@ class WingNode(Node):
             s = outputs.publish(t, st)
             health.sample(now - t, s.gamma_dot, s.peak_abs_w)
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self, now: int):
         r = self._health.report()
-        now = int(self.get_clock().now().nanoseconds)
         self._diag_pub.publish(diagnostic_array(now, self._diag_name, self._hardware_id, r.level, r.message,
                                                 r.values))
 

@@ -16,7 +16,9 @@ included) and lets each output publish from that one ``WingSample``:
 
 Every message is published from a pre-serialised template (``ros.serialized``): per sample only
 the stamp and the changing arrays are written into the CDR bytes. All share the cloud's stamp
-and ``frame_id``.
+(split into sec, nanosec once per sample) and ``frame_id``. The per-sample path allocates only
+the bytes each publication hands to rclpy; the mesh's due test is one integer expression in
+``WingOutputs.publish`` (docs/nodes.md "Performance").
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from visualization_msgs.msg import Marker
 
 from ..core.hinge import COMPONENTS, HingeLoads
 from ..core.kinematics import WingKinematics, wrench_mirror
+from ..core.scenario import NS_PER_S
 from ..core.surface import SurfaceMesh
 from ..interfaces import topics
 from .serialized import joint_state_template, marker_template, point_cloud_template, wrench_template
@@ -38,10 +41,11 @@ class WingSample:
     """One sample, shared by the outputs: the stamp, the closed-form state and the kinematics
     (``cloud`` (n, 4) float32 x, y, z, w and ``w`` float64 are the WingKinematics buffers)."""
 
-    __slots__ = ("t_ns", "gamma", "gamma_dot", "gamma_ddot", "eta", "eta_dot", "cloud", "w", "peak_abs_w")
+    __slots__ = ("t_ns", "sec", "nanosec", "gamma", "gamma_dot", "gamma_ddot", "eta", "eta_dot", "cloud", "w",
+                 "peak_abs_w")
 
     def __init__(self):
-        self.t_ns = 0
+        self.t_ns = self.sec = self.nanosec = 0
         self.gamma = self.gamma_dot = self.gamma_ddot = self.peak_abs_w = 0.0
         self.eta = self.eta_dot = self.cloud = self.w = None
 
@@ -55,7 +59,7 @@ class CloudOutput:
         self._pub = node.create_publisher(PointCloud2, topics.POINTS, qos)
 
     def publish(self, s: WingSample) -> None:
-        self._tpl.stamp(s.t_ns)
+        self._tpl.stamp_parts(s.sec, s.nanosec)
         self._data[...] = s.cloud
         self._pub.publish(self._tpl.bytes())
 
@@ -69,7 +73,7 @@ class ModalStateOutput:
         self._pub = node.create_publisher(JointState, topics.MODAL_STATE, qos)
 
     def publish(self, s: WingSample) -> None:
-        self._tpl.stamp(s.t_ns)
+        self._tpl.stamp_parts(s.sec, s.nanosec)
         self._pos[...] = s.eta
         self._vel[...] = s.eta_dot
         self._pub.publish(self._tpl.bytes())
@@ -86,7 +90,7 @@ class WrenchOutput:
         self._pub = node.create_publisher(WrenchStamped, topics.HINGE_WRENCH, qos)
 
     def publish(self, s: WingSample) -> None:
-        self._tpl.stamp(s.t_ns)
+        self._tpl.stamp_parts(s.sec, s.nanosec)
         w = self._loads.wrench(s.gamma, s.gamma_dot, s.gamma_ddot, s.eta, s.eta_dot)
         np.multiply(w, self._mirror, out=self._wrench)
         self._pub.publish(self._tpl.bytes())
@@ -97,19 +101,22 @@ class MeshOutput:
 
     def __init__(self, node, frame_id: str, mesh: SurfaceMesh, period_ns: int, every: int, qos):
         self._mesh = mesh
-        self._period = int(period_ns)
+        self.period_ns = int(period_ns)
         self.every = max(1, int(every))
         self._tpl = marker_template(frame_id, mesh.n_vertices)
         self._points, self._colors = self._tpl.fields["points"], self._tpl.fields["colors"]
         self._pub = node.create_publisher(Marker, topics.MESH, qos)
 
     def due(self, t_ns: int) -> bool:
-        return t_ns // self._period % self.every == 0
+        return t_ns // self.period_ns % self.every == 0
 
     def publish(self, s: WingSample) -> None:
-        if not self.due(s.t_ns):
-            return
-        self._tpl.stamp(s.t_ns)
+        if self.due(s.t_ns):
+            self.send(s)
+
+    def send(self, s: WingSample) -> None:
+        """Publish ``s`` (due or not)."""
+        self._tpl.stamp_parts(s.sec, s.nanosec)
         self._mesh.write_vertices(s.cloud, self._points)
         self._mesh.write_colors(s.w, self._colors)
         self._pub.publish(self._tpl.bytes())
@@ -122,6 +129,9 @@ class WingOutputs:
         self.kinematics = kinematics
         self.outputs = list(outputs)
         self.sample = WingSample()
+        meshes = [o for o in self.outputs if isinstance(o, MeshOutput)]
+        self._mesh = meshes[0] if meshes else None
+        self._every_sample = tuple(o.publish for o in self.outputs if not isinstance(o, MeshOutput))
 
     @classmethod
     def for_model(cls, node, model, *, frame_id: str, side: str, points_qos, state_qos, mesh_qos,
@@ -150,11 +160,15 @@ class WingOutputs:
         every output; returns the sample (for the diagnostics)."""
         s = self.sample
         s.t_ns = t_ns
+        s.sec, s.nanosec = divmod(t_ns, NS_PER_S)
         s.gamma, s.gamma_dot, s.gamma_ddot = float(state.gamma), float(state.gamma_dot), float(state.gamma_ddot)
         s.eta, s.eta_dot = np.asarray(state.eta, dtype=float), np.asarray(state.eta_dot, dtype=float)
         s.cloud = self.kinematics.update(s.eta, s.gamma)
         w = s.w = self.kinematics.w
         s.peak_abs_w = max(float(w.max()), -float(w.min()))
-        for out in self.outputs:
-            out.publish(s)
+        for publish in self._every_sample:
+            publish(s)
+        mesh = self._mesh
+        if mesh is not None and t_ns // mesh.period_ns % mesh.every == 0:
+            mesh.send(s)
         return s

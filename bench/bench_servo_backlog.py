@@ -56,7 +56,7 @@ def diag_values(diags, name_part):
     return {}
 
 
-def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -> dict:
+def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str, tree: Path = ROOT) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nodetools import reference_timeline, start_node
@@ -68,8 +68,9 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -
     from efw_ros.core.model_sources import wing_modal_model
     from efw_ros.interfaces.wire import decode_segment
     model = wing_modal_model(cache_dir=cache)
-    servo = start_node("efw_ros.ros.servo_node", {})
-    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache, "publish_rate_hz": float(wing_rate)})
+    kw = dict(cwd=tree, env={"PYTHONPATH": str(tree)})
+    servo = start_node("efw_ros.ros.servo_node", {}, **kw)
+    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache, "publish_rate_hz": float(wing_rate)}, **kw)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("bench_servo_backlog", context=ctx)
@@ -102,12 +103,10 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -
         next_drain = t0
         for k in range(n):
             target = t0 + k * period
-            while True:
+            now = time.monotonic()
+            if now < target:                     # sleep, not spin: this process shares the 2 CPUs
+                time.sleep(target - now)
                 now = time.monotonic()
-                if now >= target:
-                    break
-                if target - now > 2e-4:
-                    time.sleep(target - now - 1e-4)
             msg.data[1] = F0_HZ + k * DF_HZ
             sent[k] = time.time_ns()
             pub.publish(msg)
@@ -125,6 +124,7 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -
         rss1 = {"servo": servo.rss_bytes(), "wing": wing.rss_bytes()}
         sv, wv = diag_values(diags, "servo"), diag_values(diags, "wing")
         decoded = [(decode_segment(m), info["received_timestamp"]) for m, info in segs]
+        published = [info["source_timestamp"] for _, info in segs]
         index = {}
         for j, (s, _) in enumerate(decoded):
             c = s.command
@@ -135,6 +135,7 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -
         ks = sorted(index)
         in_order = all(index[a] < index[b] for a, b in zip(ks, ks[1:]))
         lat = np.array([(decoded[index[k]][1] - sent[k]) * 1e-6 for k in ks])
+        lat_pub = np.array([(published[index[k]] - sent[k]) * 1e-6 for k in ks])
         # the wing's last modal state against the exact chain through every segment received
         tl = reference_timeline([s for s, _ in decoded], model, max_segments=None)
         raw, _ = modal[-1]
@@ -145,7 +146,7 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str) -
         after_last = t_last >= decoded[-1][0].t0_ns
         return dict(n=n, send_s=send_s, accepted=int(sv.get("commands accepted", -1)),
                     lost=int(sv.get("command-queue overflows", -1)), matched=len(ks), segments=len(decoded),
-                    in_order=in_order, lat=lat, wing=wv, err=err, after_last=after_last, rss0=rss0, rss1=rss1,
+                    in_order=in_order, lat=lat, lat_pub=lat_pub, wing=wv, err=err, after_last=after_last, rss0=rss0, rss1=rss1,
                     cpu={k: 100.0 * (c1[k] - c0[k]) / (send_s + 2.0) for k in c0}, load=os.getloadavg()[0])
     finally:
         node.destroy_node()
@@ -160,20 +161,31 @@ def main(argv=None):
     ap.add_argument("--rate", type=float, default=1000.0, help="commands per second")
     ap.add_argument("--depth", type=int, default=10, help="keep-last depth of the command publisher")
     ap.add_argument("--wing-rate", type=float, default=100.0, help="wing_node publish_rate_hz")
+    ap.add_argument("--rev", default="", help="run the nodes of this git revision (git archive), e.g. b2d4576 "
+                    "(whose servo counts no lost commands: compare 'of the commands')")
     args = ap.parse_args(argv)
     cache = os.environ.get("EFW_CACHE_DIR") or str(Path(tempfile.gettempdir()) / "efw_bench_cache")
-    r = run(args.seconds, args.rate, args.depth, args.wing_rate, cache)
+    tree = ROOT
+    if args.rev:
+        sys.path.insert(0, str(ROOT / "bench"))
+        from bench_nodes import old_tree
+        tree = old_tree(args.rev)
+    r = run(args.seconds, args.rate, args.depth, args.wing_rate, cache, tree)
     lat = r["lat"]
-    print(f"servo_node + wing_node ({args.wing_rate:g} Hz) under {r['n']} flap_sine_cmd at {args.rate:g} Hz, a new "
-          f"frequency each (publisher keep-last {args.depth}; sent in {r['send_s']:.2f} s; load {r['load']:.1f} on "
-          f"{os.cpu_count()} CPUs)")
+    print(f"[{args.rev or 'this tree'}] servo_node + wing_node ({args.wing_rate:g} Hz) under {r['n']} flap_sine_cmd "
+          f"at {args.rate:g} Hz, a new frequency each (publisher keep-last {args.depth}; sent in {r['send_s']:.2f} s; "
+          f"load {r['load']:.1f} on {os.cpu_count()} CPUs)")
     print(f"  commands sent {r['n']}, accepted {r['accepted']}, lost (servo's count) {r['lost']}, "
           f"accepted + lost = {r['accepted'] + r['lost']}")
     print(f"  segments received {r['segments']} (the initial hold included), of the commands {r['matched']}, in "
           f"order: {r['in_order']}; every accepted command a segment: {r['matched'] == r['accepted']}")
     if lat.size:
         print(f"  command -> segment latency [ms]: p50 {np.percentile(lat, 50):.2f}, p99 {np.percentile(lat, 99):.2f}, "
-              f"max {lat.max():.2f}")
+              f"max {lat.max():.2f}; p99 of each second: " + " ".join(
+                  f"{np.percentile(c, 99):.1f}" for c in np.array_split(lat, max(1, int(round(args.seconds))))))
+        lp = r["lat_pub"]
+        print(f"    of which command -> the servo's publication of the segment (its source timestamp): p50 "
+              f"{np.percentile(lp, 50):.2f}, p99 {np.percentile(lp, 99):.2f}")
     w = r["wing"]
     print(f"  wing: segments chained {w.get('segments chained')}, lost {w.get('segments lost')}, re-synchronised "
           f"{w.get('segments re-synchronised')}; last modal state vs the exact chain: max|dη|/max|η| = {r['err']:.2e}"

@@ -145,3 +145,31 @@ def test_refuses_fields_it_cannot_locate():
         MessageTemplate(lambda t_ns, data: joint_state(t_ns, ["a"], data, [0.0]), {"data": ("<f4", (1,))})
     with pytest.raises(InputError, match="stamp.*not found"):            # no header
         MessageTemplate(lambda t_ns, data: Float64MultiArray(data=list(data)), {"data": ("<f8", (2,))})
+
+
+def test_segment_template_equals_encode_segment():
+    """``servo/segment`` from its template (no header): the message encode_segment builds, for
+    rclpy and rosbags, and the segment decodes back exactly."""
+    from std_msgs.msg import Float64MultiArray
+
+    from efw_ros.core.servo import FlapCommand, Servo
+    from efw_ros.core.timeline import Timeline
+    from efw_ros.interfaces.wire import decode_segment, segment_values
+    from efw_ros.ros.messages import encode_segment
+    from efw_ros.ros.serialized import segment_template
+    e = np.zeros(0)
+    tl = Timeline(Servo(0.5, 6.0), e, e, e, t0_ns=T0, initial_command=FlapCommand.sine(0.3, 2.0))
+    tpl = segment_template()
+    with pytest.raises(InputError, match="no header"):
+        tpl.stamp(T0)
+    for k, cmd in enumerate((FlapCommand.sine(0.2, 3.3, offset=0.1), FlapCommand.hold(-0.4))):
+        seg = tl.command(T0 + 123_456_789 * (k + 1), cmd)
+        tpl.fields["data"][...] = segment_values(seg)
+        raw = tpl.bytes()
+        ref = encode_segment(seg)
+        got = deserialize_message(raw, Float64MultiArray)
+        assert got == ref
+        d = decode_segment(got)
+        assert (d.t0_ns, d.command, d.gamma0, d.gamma_dot0) == (seg.t0_ns, seg.command, seg.gamma0, seg.gamma_dot0)
+        bag = TYPESTORE.deserialize_cdr(raw, "std_msgs/msg/Float64MultiArray")
+        assert np.array_equal(bag.data, np.array(ref.data)) and bag.layout.dim[0].label == ref.layout.dim[0].label

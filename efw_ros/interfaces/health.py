@@ -197,7 +197,9 @@ class WingHealth:
 
 class ServoHealth:
     """servo_node's counts: commands ``accepted``/``rejected``, ``segments`` published, samples
-    ``unpublished``, the current command (a text), and ``overflows``, the commands lost before
+    ``unpublished``, the current command (a FlapCommand, put in words by ``command_text`` when
+    reported: formatting every one of 1000 commands a second would cost more than the report; or
+    a text), and ``overflows``, the commands lost before
     the node took them (the command queue overflowed, or the transport dropped them), counted by
     the command intake (``ros.intake.Intake``) from the publication sequence numbers."""
 
@@ -209,7 +211,7 @@ class ServoHealth:
     def _reset(self):
         self.rejected = self.overflows = self.unpublished_samples = 0
 
-    def accept(self, command: str) -> None:
+    def accept(self, command) -> None:
         self.accepted += 1
         self.command = command
 
@@ -233,7 +235,7 @@ class ServoHealth:
             ("commands rejected", str(self.rejected_total)),
             ("commands rejected (last period)", str(self.rejected)),
             ("segments published", str(self.segments)),
-            ("current command", self.command),
+            ("current command", self.command if isinstance(self.command, str) else command_text(self.command)),
             ("command-queue overflows", str(self.overflows_total)),
             ("samples not published", str(self.unpublished_total)),
         )

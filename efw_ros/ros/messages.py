@@ -2,7 +2,8 @@
 they carry, and the decoders of received messages, are ``efw_ros.interfaces.wire``.
 
 - ``time_msg``: builtin_interfaces/Time of integer nanoseconds.
-- ``encode_segment``: the std_msgs/Float64MultiArray of a segment on ``servo/segment``.
+- ``encode_segment``: the std_msgs/Float64MultiArray of a segment on ``servo/segment``
+  (``segment_message`` of its values).
 - ``joint_state``: sensor_msgs/JointState with name, position, velocity, effort empty.
 - ``point_cloud``: sensor_msgs/PointCloud2 of the deformed wing (x, y, z, w float32 per node);
   ``data`` is the bytes of a float32 (n, 4) array.
@@ -43,10 +44,17 @@ def time_msg(t_ns: int):
 # -- servo segment -----------------------------------------------------------------------------
 def encode_segment(segment):
     """std_msgs/Float64MultiArray of a segment (encoding: ``efw_ros.interfaces.wire``)."""
+    return segment_message(segment_values(segment))
+
+
+def segment_message(values):
+    """std_msgs/Float64MultiArray of a segment's ``SEGMENT_FIELDS`` values (``wire.segment_values``)."""
     n = len(SEGMENT_FIELDS)
     msg = Float64MultiArray(layout=MultiArrayLayout(
         dim=[MultiArrayDimension(label=SEGMENT_LABEL, size=n, stride=n)], data_offset=0))
-    msg.data = array.array("d", segment_values(segment))
+    msg.data = array.array("d", np.asarray(values, dtype=np.float64).tobytes())
+    if len(msg.data) != n:
+        raise InputError("segment", f"expected {n} values, got {len(msg.data)}")
     return msg
 
 

@@ -24,7 +24,7 @@ raw subscriber receives, and rosbags' reader.
 
 Templates: ``point_cloud_template`` (``wing/points``), ``joint_state_template``
 (``wing/modal_state``, ``joint_states``), ``wrench_template`` (``wing/hinge_wrench``),
-``marker_template`` (``wing/mesh``).
+``marker_template`` (``wing/mesh``), ``segment_template`` (``servo/segment``, no header).
 """
 from __future__ import annotations
 
@@ -35,8 +35,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from ..core.errors import InputError
 from ..core.scenario import NS_PER_S
-from ..interfaces.wire import POINT_FIELD_NAMES
-from .messages import joint_state, point_cloud, triangle_marker, wrench_stamped
+from ..interfaces.wire import POINT_FIELD_NAMES, SEGMENT_FIELDS
+from .messages import joint_state, point_cloud, segment_message, triangle_marker, wrench_stamped
 
 #: two probe stamps [ns]: sec and nanosec with eight distinct bytes each (nanosec < 1e9)
 STAMP_PROBES = (0x1A2B3C4D * NS_PER_S + 0x2C3D4E5F, 0x35465768 * NS_PER_S + 0x1B2C3D4E)
@@ -50,9 +50,9 @@ class MessageTemplate:
 
     ``build(t_ns, **arrays)`` makes the message the normal way; ``arrays`` maps each changing
     field's keyword to its (dtype, shape) as it lies in the CDR bytes (e.g. ('<f8', (n, 3)) for
-    n geometry_msgs/Point)."""
+    n geometry_msgs/Point). ``stamped`` False: a message without a header (no ``stamp``)."""
 
-    def __init__(self, build: Callable[..., object], arrays: Dict[str, Tuple[str, tuple]]):
+    def __init__(self, build: Callable[..., object], arrays: Dict[str, Tuple[str, tuple]], stamped: bool = True):
         self.msg_type = None
         zeros = {k: np.zeros(shape, dtype=dt) for k, (dt, shape) in arrays.items()}
         base_msg = build(0, **zeros)
@@ -64,9 +64,11 @@ class MessageTemplate:
         self._backing = np.zeros(_LEAD + size, dtype=np.uint8)
         self.payload = self._backing[_LEAD:]
         self.payload[:] = np.frombuffer(base, dtype=np.uint8, count=size)
-        probes = [(_stamp_bytes(t), build(t, **zeros)) for t in STAMP_PROBES]
-        start = self._locate("stamp", len(base), probes)
-        self._stamp = self.payload[start:start + 8].view("<u4")
+        self._stamp = None
+        if stamped:
+            probes = [(_stamp_bytes(t), build(t, **zeros)) for t in STAMP_PROBES]
+            start = self._locate("stamp", len(base), probes)
+            self._stamp = self.payload[start:start + 8].view("<u4")
         self.fields: Dict[str, np.ndarray] = {}
         rng = np.random.default_rng(20240607)
         for name, (dt, shape) in arrays.items():
@@ -97,6 +99,8 @@ class MessageTemplate:
 
     def stamp(self, t_ns: int) -> None:
         """Write the header stamp (integer ns, ≥ 0)."""
+        if self._stamp is None:
+            raise InputError("stamp", f"{self.msg_type.__name__} has no header stamp")
         t = int(t_ns)
         self._stamp[0] = t // NS_PER_S
         self._stamp[1] = t % NS_PER_S
@@ -170,3 +174,11 @@ def marker_template(frame_id: str, n_vertices: int, ns: str = "wing", marker_id:
         return triangle_marker(t_ns, frame_id, points, colors, ns=ns, marker_id=marker_id)
     n = int(n_vertices)
     return MessageTemplate(build, {"points": ("<f8", (n, 3)), "colors": ("<f4", (n, 4))})
+
+
+def segment_template() -> MessageTemplate:
+    """``servo/segment``: field ``data``, the segment's ``SEGMENT_FIELDS`` float64 values
+    (``wire.segment_values``; ``messages.segment_message``); no header."""
+    def build(t_ns, data):
+        return segment_message(data)
+    return MessageTemplate(build, {"data": ("<f8", (len(SEGMENT_FIELDS),))}, stamped=False)

@@ -24,14 +24,15 @@ from ..core.errors import InputError
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
 from ..interfaces import topics
-from ..interfaces.health import ServoHealth, command_text
-from ..interfaces.wire import FLAP_JOINT
+from ..interfaces.health import ServoHealth
+from ..interfaces.wire import FLAP_JOINT, segment_values
 from .intake import Intake
-from .messages import diagnostic_array, encode_segment, joint_state
+from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, sample_grid
 from .qos import diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
+from .serialized import joint_state_template, segment_template
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
@@ -78,6 +79,11 @@ class ServoNode(Node):
 
         self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
+        # pre-serialised messages (ros.serialized): per segment / sample only the values are written
+        self._segment_tpl = segment_template()
+        self._segment_data = self._segment_tpl.fields["data"]
+        self._joint_tpl = joint_state_template((self._joint_name,))
+        self._joint_pos, self._joint_vel = self._joint_tpl.fields["position"], self._joint_tpl.fields["velocity"]
         # every waiting command in one callback, the lost ones counted (ros.intake)
         self._intakes = [Intake(self, Float64, topics.ANGLE_CMD, COMMAND_DEPTH, self._commands(topics.ANGLE_CMD,
                                                                                            self._on_angle)),
@@ -131,13 +137,14 @@ class ServoNode(Node):
         self._publish_segment(self._timeline.command(t, command, servo))
 
     def _accept(self, command):
-        self.health.accept(command_text(command))
+        self.health.accept(command)
         self._start(command)
 
     def _publish_segment(self, seg):
-        self._segment_pub.publish(encode_segment(seg))
+        self._segment_data[...] = segment_values(seg)
+        self._segment_pub.publish(self._segment_tpl.bytes())
         self.health.segments += 1
-        self.health.command = command_text(seg.command)
+        self.health.command = seg.command              # in words at the next report (command_text)
 
     def _publish_diagnostics(self):
         r = self.health.report()
@@ -152,7 +159,11 @@ class ServoNode(Node):
                 self.health.unpublished()
                 self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
-            self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
+            tpl = self._joint_tpl
+            tpl.stamp(t)
+            self._joint_pos[0] = st.gamma
+            self._joint_vel[0] = st.gamma_dot
+            self._joint_pub.publish(tpl.bytes())
 
     # -- commands ------------------------------------------------------------------------------
     def _commands(self, topic: str, handle):

@@ -234,6 +234,10 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
             p.close()
 
 
+def kept_up(row, rate) -> bool:
+    return all(row[f"{ns}_rate"] >= 0.98 * rate for ns in ("floor", "new", "old"))
+
+
 def med(v):
     return statistics.median(v) if v else float("nan")
 
@@ -246,13 +250,18 @@ def print_cpu(res: dict, old_rev: str) -> None:
     print(f"  {'window':>6} {'floor %':>8} {'new %':>7} {'old %':>7} {'new/floor':>10} {'old/floor':>10} "
           f"{'servo %':>8}   samples/s floor new old")
     for i, r in enumerate(rows):
-        print(f"  {i + 1:>6} {r['floor']:8.1f} {r['new']:7.1f} {r['old']:7.1f} {r['new'] / r['floor']:10.2f} "
+        mark = " " if kept_up(r, rate) else "*"
+        print(f"  {i + 1:>5}{mark} {r['floor']:8.1f} {r['new']:7.1f} {r['old']:7.1f} {r['new'] / r['floor']:10.2f} "
               f"{r['old'] / r['floor']:10.2f} {r['servo']:8.1f}   {r['floor_rate']:.0f} {r['new_rate']:.0f} "
               f"{r['old_rate']:.0f}")
     nf = [r["new"] / r["floor"] for r in rows]
     of = [r["old"] / r["floor"] for r in rows]
     print(f"  median {med([r['floor'] for r in rows]):8.1f} {med([r['new'] for r in rows]):7.1f} "
           f"{med([r['old'] for r in rows]):7.1f} {med(nf):10.2f} {med(of):10.2f} {med([r['servo'] for r in rows]):8.1f}")
+    ok = [r for r in rows if kept_up(r, rate)]
+    print(f"  * a node published under 98 % of the rate in that window (the machine starved it: its CPU is what it "
+          f"was given); median ratios over the {len(ok)} other windows: new/floor "
+          f"{med([r['new'] / r['floor'] for r in ok]):.2f}, old/floor {med([r['old'] / r['floor'] for r in ok]):.2f}")
     last = rows[-1]
     for ns in ("floor", "new", "old"):
         c = last[f"{ns}_counts"]
@@ -362,10 +371,11 @@ def main(argv=None):
             lat, seg = run_latency(rate, args.commands, cache)
             print(f"  {rate:g} Hz: cmd->segment {span(seg)}, cmd->wing message {span(lat)} ({len(lat)} of "
                   f"{args.commands})")
-    print("\nsummary: median CPU [% of a core] and ratio to the floor (same run)")
+    print("\nsummary: median CPU [% of a core] and ratio to the floor (same run; the windows in which every node "
+          "kept its rate)")
     print(f"  {'rate':>7} {'floor':>6} {'old':>6} {'new':>6} {'old/floor':>10} {'new/floor':>10}")
     for res in results:
-        rows = res["rows"]
+        rows = [r for r in res["rows"] if kept_up(r, res["rate"])] or res["rows"]
         print(f"  {res['rate']:>5g}Hz {med([r['floor'] for r in rows]):6.1f} {med([r['old'] for r in rows]):6.1f} "
               f"{med([r['new'] for r in rows]):6.1f} {med([r['old'] / r['floor'] for r in rows]):10.2f} "
               f"{med([r['new'] / r['floor'] for r in rows]):10.2f}")

@@ -15,7 +15,10 @@ executor) ``servo/segment``, ``wing/modal_state`` and ``/diagnostics``. Printed:
   ``nodetools.reference_timeline``): max |Δη| / max |η|;
 - RSS of both nodes before and after (the 10,000 segments overflow the kept history of 512).
 
-Run: .venv/bin/python bench/bench_servo_backlog.py [--seconds 10] [--rate 1000] [--depth 10]
+The nodes of ``--old-rev`` (default: main before the perf lane) run the same way afterwards, and a
+table puts both side by side.
+
+Run: .venv/bin/python bench/bench_servo_backlog.py [--seconds 10] [--rate 1000] [--depth 10] [--no-old]
 """
 from __future__ import annotations
 
@@ -34,6 +37,9 @@ sys.path.insert(0, str(ROOT / "test"))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(int.from_bytes(os.urandom(1), "little") % 100 + 1))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="efw_bench_log_"))
+
+sys.path.insert(0, str(ROOT / "bench"))
+from bench_nodes import OLD_REV, old_tree  # noqa: E402
 
 F0_HZ, DF_HZ, AMPLITUDE = 1.0, 0.0005, 0.3
 MiB = 1024 * 1024
@@ -155,24 +161,9 @@ def run(seconds: float, rate: float, depth: int, wing_rate: float, cache: str, t
         wing.close()
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--rate", type=float, default=1000.0, help="commands per second")
-    ap.add_argument("--depth", type=int, default=10, help="keep-last depth of the command publisher")
-    ap.add_argument("--wing-rate", type=float, default=100.0, help="wing_node publish_rate_hz")
-    ap.add_argument("--rev", default="", help="run the nodes of this git revision (git archive), e.g. b2d4576 "
-                    "(whose servo counts no lost commands: compare 'of the commands')")
-    args = ap.parse_args(argv)
-    cache = os.environ.get("EFW_CACHE_DIR") or str(Path(tempfile.gettempdir()) / "efw_bench_cache")
-    tree = ROOT
-    if args.rev:
-        sys.path.insert(0, str(ROOT / "bench"))
-        from bench_nodes import old_tree
-        tree = old_tree(args.rev)
-    r = run(args.seconds, args.rate, args.depth, args.wing_rate, cache, tree)
+def report(r, label: str, args) -> None:
     lat = r["lat"]
-    print(f"[{args.rev or 'this tree'}] servo_node + wing_node ({args.wing_rate:g} Hz) under {r['n']} flap_sine_cmd "
+    print(f"[{label}] servo_node + wing_node ({args.wing_rate:g} Hz) under {r['n']} flap_sine_cmd "
           f"at {args.rate:g} Hz, a new frequency each (publisher keep-last {args.depth}; sent in {r['send_s']:.2f} s; "
           f"load {r['load']:.1f} on {os.cpu_count()} CPUs)")
     print(f"  commands sent {r['n']}, accepted {r['accepted']}, lost (servo's count) {r['lost']}, "
@@ -194,6 +185,41 @@ def main(argv=None):
     print("  RSS [MiB] before -> after: " + ", ".join(
         f"{k} {r['rss0'][k] / MiB:.1f} -> {r['rss1'][k] / MiB:.1f} ({(r['rss1'][k] - r['rss0'][k]) / MiB:+.1f})"
         for k in ("servo", "wing")))
+
+
+def table(rows) -> None:
+    """Old and new side by side."""
+    def pct(r, q):
+        return f"{np.percentile(r['lat'], q):.1f}" if r["lat"].size else "-"
+    lines = [("commands sent", lambda r: r["n"]), ("segments of the commands", lambda r: r["matched"]),
+             ("commands lost, not counted", lambda r: r["n"] - r["matched"] - max(r["lost"], 0)),
+             ("commands lost, counted (diagnostics)", lambda r: r["lost"]),
+             ("command -> segment p50 [ms]", lambda r: pct(r, 50)), ("command -> segment p99 [ms]", lambda r: pct(r, 99)),
+             ("wing last state vs exact chain", lambda r: f"{r['err']:.1e}"),
+             ("servo CPU [%]", lambda r: f"{r['cpu']['servo']:.1f}"), ("wing CPU [%]", lambda r: f"{r['cpu']['wing']:.1f}")]
+    print(f"\n  {'':38s}" + "".join(f"{label:>14s}" for label, _ in rows))
+    for name, f in lines:
+        print(f"  {name:38s}" + "".join(f"{str(f(r)):>14s}" for _, r in rows))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--rate", type=float, default=1000.0, help="commands per second")
+    ap.add_argument("--depth", type=int, default=10, help="keep-last depth of the command publisher")
+    ap.add_argument("--wing-rate", type=float, default=100.0, help="wing_node publish_rate_hz")
+    ap.add_argument("--old-rev", default=OLD_REV, help="also run the nodes of this git revision (git archive; "
+                    "default %(default)s, whose servo counts no lost commands) and print both side by side")
+    ap.add_argument("--no-old", action="store_true", help="this tree only")
+    args = ap.parse_args(argv)
+    cache = os.environ.get("EFW_CACHE_DIR") or str(Path(tempfile.gettempdir()) / "efw_bench_cache")
+    rows = [("new", run(args.seconds, args.rate, args.depth, args.wing_rate, cache, ROOT))]
+    report(rows[0][1], "this tree", args)
+    if not args.no_old:
+        rows.append((f"old {args.old_rev}", run(args.seconds, args.rate, args.depth, args.wing_rate, cache,
+                                                old_tree(args.old_rev))))
+        report(rows[1][1], args.old_rev, args)
+        table(rows)
     return 0
 
 

@@ -114,9 +114,10 @@ class WingKinematics:
 
     ``update(eta, gamma)`` fills ``cloud``, a (n_nodes, 4) little-endian float32 array of
     x, y, z, w (the ``wing/points`` layout; x = −x_aft is set once), and ``w`` (float64, z_E of
-    Eq. 61), and returns ``cloud``. The arrays are overwritten by the next update."""
+    Eq. 61), and returns ``cloud``. The arrays are overwritten by the next update. ``cloud``
+    may be given (e.g. a message template's field, so the update writes the message in place)."""
 
-    def __init__(self, nodes, shapes, side: str = "right"):
+    def __init__(self, nodes, shapes, side: str = "right", cloud: np.ndarray = None):
         nodes = np.asarray(nodes, dtype=float)
         shapes = np.asarray(shapes, dtype=float)
         if nodes.ndim != 2 or nodes.shape[1] != 2:
@@ -128,9 +129,18 @@ class WingKinematics:
         self._right = side == "right"
         self._shapes = np.ascontiguousarray(shapes)
         self._y = np.ascontiguousarray(nodes[:, 1])
-        self.cloud = np.zeros((n, 4), dtype="<f4")
+        if cloud is None:
+            cloud = np.zeros((n, 4), dtype="<f4")
+        elif cloud.shape != (n, 4) or cloud.dtype != np.dtype("<f4"):
+            raise InputError("cloud", f"expected a ({n}, 4) <f4 array, got {cloud.shape} {cloud.dtype}")
+        self.cloud = cloud
         self.cloud[:, 0] = -nodes[:, 0]
-        self.w = np.zeros(n)
+        # rows y, z, w in float64, contiguous: the arithmetic runs on contiguous arrays and the
+        # float32 cloud is written by one cast copy (a ufunc writing a strided float32 column
+        # with a cast costs several times the arithmetic)
+        self._rows = np.zeros((3, n))
+        self.w = self._rows[2]
+        self._y_signed = self._y * (-1.0 if self._right else 1.0)   # −y for the right wing: exact
         self._a = np.empty(n)
         self._b = np.empty(n)
 
@@ -140,19 +150,20 @@ class WingKinematics:
 
     def update(self, eta, gamma: float) -> np.ndarray:
         """x, y, z, w of the nodes at modal state ``eta`` (n_modes,) and flap angle ``gamma``."""
-        w, a, b, y, cloud = self.w, self._a, self._b, self._y, self.cloud
+        rows, w, a, b, y = self._rows, self.w, self._a, self._b, self._y
         np.dot(eta, self._shapes, out=w)                       # Eq. 61
         c = np.cos(gamma)
         s = np.sin(gamma)
-        np.multiply(y, c, out=a)                               # Eq. 62, as deformed_positions
+        # Eq. 62, as deformed_positions: ∓(y cos γ + w sin γ), computed as (∓y) cos γ ∓ w sin γ
+        # (negation is exact: the same bits)
+        np.multiply(self._y_signed, c, out=a)
         np.multiply(w, s, out=b)
-        np.add(a, b, out=a)                                    # y cos γ + w sin γ
         if self._right:
-            np.negative(a, out=cloud[:, 1])
+            np.subtract(a, b, out=rows[0])
         else:
-            cloud[:, 1] = a
+            np.add(a, b, out=rows[0])
         np.multiply(w, c, out=a)
         np.multiply(y, s, out=b)
-        np.subtract(a, b, out=cloud[:, 2])                     # w cos γ − y sin γ
-        cloud[:, 3] = w
-        return cloud
+        np.subtract(a, b, out=rows[1])                         # w cos γ − y sin γ
+        self.cloud[:, 1:] = rows.T                             # y, z, w into the float32 cloud
+        return self.cloud

@@ -5,7 +5,8 @@ it to ``WingOutputs.publish``, which computes the kinematics once (``core.kinema
 .WingKinematics``: x, y, z, w of every node into one float32 buffer, the ``side``'s mirror
 included) and lets each output publish from that one ``WingSample``:
 
-- ``CloudOutput``: ``wing/points`` (the buffer copied into a pre-serialised PointCloud2);
+- ``CloudOutput``: ``wing/points`` (the kinematics write straight into its pre-serialised
+  PointCloud2);
 - ``ModalStateOutput``: ``wing/modal_state`` (η, η̇);
 - ``WrenchOutput``: ``wing/hinge_wrench``, ``core.hinge.HingeLoads.wrench`` (the hinge's wrench
   on the wing, about the hinge point) times the side's mirror factors;
@@ -51,16 +52,18 @@ class WingSample:
 
 
 class CloudOutput:
-    """``wing/points``."""
+    """``wing/points``; ``data`` is the template's (n, 4) float32 field, which the kinematics fill
+    in place (``WingKinematics(cloud=data)``: no copy)."""
 
     def __init__(self, node, frame_id: str, n_nodes: int, qos):
         self._tpl = point_cloud_template(frame_id, n_nodes)
-        self._data = self._tpl.fields["points"]
+        self.data = self._tpl.fields["points"]
         self._pub = node.create_publisher(PointCloud2, topics.POINTS, qos)
 
     def publish(self, s: WingSample) -> None:
         self._tpl.stamp_parts(s.sec, s.nanosec)
-        self._data[...] = s.cloud
+        if s.cloud is not self.data:
+            self.data[...] = s.cloud
         self._pub.publish(self._tpl.bytes())
 
 
@@ -140,9 +143,9 @@ class WingOutputs:
         """The outputs of ``model``'s wing: cloud and modal state always; the hinge wrench when the
         model has every constant it needs (else ``log`` says which is missing); the mesh every
         ``mesh_every``-th sample when ``mesh_every`` > 0 and ``elements`` are given."""
-        kin = WingKinematics(model.nodes, model.shapes, side)
-        outs: List[object] = [CloudOutput(node, frame_id, model.n_nodes, points_qos),
-                              ModalStateOutput(node, frame_id, model.n_modes, state_qos)]
+        cloud = CloudOutput(node, frame_id, model.n_nodes, points_qos)
+        kin = WingKinematics(model.nodes, model.shapes, side, cloud=cloud.data)
+        outs: List[object] = [cloud, ModalStateOutput(node, frame_id, model.n_modes, state_qos)]
         loads = HingeLoads.from_model(model)
         if loads.available == COMPONENTS:
             outs.append(WrenchOutput(node, frame_id, loads, side, state_qos))

@@ -72,13 +72,15 @@ class SequenceGaps:
 
 
 class Intake:
-    """A subscription whose callback takes every waiting message at once and counts the lost
-    ones: ``on_messages(messages, lost)`` gets the batch, oldest first, and the number of
-    messages lost before it (``SequenceGaps``); ``lost`` is the total so far."""
+    """A subscription whose callback takes every waiting message at once (at most ``max_batch``:
+    then the executor runs the node's timers before the next batch, however long the queue) and
+    counts the lost ones: ``on_messages(messages, lost)`` gets the batch, oldest first, and the
+    number of messages lost before it (``SequenceGaps``); ``lost`` is the total so far."""
 
     def __init__(self, node, msg_type, topic: str, qos, on_messages: Callable[[list, int], None], *,
-                 raw: bool = False, gaps: Optional[SequenceGaps] = None):
+                 raw: bool = False, gaps: Optional[SequenceGaps] = None, max_batch: Optional[int] = None):
         self._on_messages = on_messages
+        self.max_batch = None if max_batch is None else max(1, int(max_batch))
         self.gaps = gaps if gaps is not None else SequenceGaps()
         self.subscription = node.create_subscription(msg_type, topic, self._callback, qos, raw=raw)
 
@@ -90,7 +92,11 @@ class Intake:
         see = self.gaps.see
         lost = see(info)
         batch = [msg]
-        for m, i in take_pending(self.subscription, with_info=True):
-            lost += see(i)
-            batch.append(m)
+        room = self.max_batch
+        if room is None or room > 1:
+            for m, i in take_pending(self.subscription, with_info=True):
+                lost += see(i)
+                batch.append(m)
+                if room is not None and len(batch) >= room:
+                    break
         self._on_messages(batch, lost)

@@ -37,6 +37,9 @@ from .serialized import joint_state_template, segment_template
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
 COMMAND_DEPTH = 1000  # keep-last depth of the command subscriptions: a burst of commands waits instead of being lost
+#: commands handled per callback at most: the joint_states timer runs between batches, however long
+#: the queue (an unbounded batch starved it for seconds under 1 kHz commands on a busy machine)
+COMMAND_BATCH = 10
 
 
 class ServoNode(Node):
@@ -85,10 +88,10 @@ class ServoNode(Node):
         self._joint_tpl = joint_state_template((self._joint_name,))
         self._joint_pos, self._joint_vel = self._joint_tpl.fields["position"], self._joint_tpl.fields["velocity"]
         # every waiting command in one callback, the lost ones counted (ros.intake)
-        self._intakes = [Intake(self, Float64, topics.ANGLE_CMD, COMMAND_DEPTH, self._commands(topics.ANGLE_CMD,
-                                                                                           self._on_angle)),
+        self._intakes = [Intake(self, Float64, topics.ANGLE_CMD, COMMAND_DEPTH,
+                                self._commands(topics.ANGLE_CMD, self._on_angle), max_batch=COMMAND_BATCH),
                          Intake(self, Float64MultiArray, topics.SINE_CMD, COMMAND_DEPTH,
-                                self._commands(topics.SINE_CMD, self._on_sine))]
+                                self._commands(topics.SINE_CMD, self._on_sine), max_batch=COMMAND_BATCH)]
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0))
         self._grid = sample_grid(self, p["publish_rate_hz"])

@@ -38,8 +38,9 @@ NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
 COMMAND_DEPTH = 1000  # keep-last depth of the command subscriptions: a burst of commands waits instead of being lost
 #: commands handled per callback at most: the joint_states timer runs between batches, however long
-#: the queue (an unbounded batch starved it for seconds under 1 kHz commands on a busy machine)
-COMMAND_BATCH = 10
+#: the queue (an unbounded batch starved it for seconds under 1 kHz commands on a busy machine; 10
+#: cost throughput: a starved servo then woke its timer more often and lost commands)
+COMMAND_BATCH = 50
 
 
 class ServoNode(Node):

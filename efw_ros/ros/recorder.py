@@ -38,6 +38,7 @@ from .qos import mesh_qos, output_qos, segment_qos
 NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
+GRAPH_WAIT_S = 1.0          # longest wait, at a topic's first message, for the graph to show its publisher
 
 
 def _fq(topic: str) -> str:
@@ -191,7 +192,7 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
 
             def on_message(raw, topic=topic, msgtype=msgtype):
                 if not self.bag.has_topic(topic):
-                    self.add_connection(topic, msgtype)
+                    self.add_connection(topic, msgtype, wait_s=GRAPH_WAIT_S)
                 self.bag.write(topic, clock.now().nanoseconds, raw)
                 if on_first_message is not None and self.bag.counts[topic] == 1:
                     on_first_message(topic)
@@ -199,11 +200,18 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             self._efw_subs[topic] = self.create_subscription(cls, topic, on_message, profile, raw=True)
             self._efw_qos[topic] = (reliable, transient_local)
 
-        def add_connection(self, topic: str, msgtype: str) -> None:
+        def add_connection(self, topic: str, msgtype: str, wait_s: float = 0.0) -> None:
             """The bag's connection of ``topic``, with the offered QoS of the publishers the graph
-            shows now (made when the first publisher is seen or the first message arrives; for a
-            topic never published, at the end with none)."""
-            self.bag.add_topic(topic, msgtype, offered_qos(topic, self.get_publishers_info_by_topic(topic)))
+            shows (made when the first publisher is seen or the first message arrives; for a
+            topic never published, at the end with none). ``wait_s``: a message has arrived, so
+            a publisher exists: wait up to this long for the graph to show it (a message can
+            come a little before the graph's update)."""
+            pubs = self.get_publishers_info_by_topic(topic)
+            end = time.monotonic() + wait_s
+            while not pubs and time.monotonic() < end:
+                time.sleep(0.005)
+                pubs = self.get_publishers_info_by_topic(topic)
+            self.bag.add_topic(topic, msgtype, offered_qos(topic, pubs))
 
         def finish(self) -> None:
             """Connections for the subscribed topics that have none yet."""

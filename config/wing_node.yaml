@@ -14,4 +14,5 @@
     mesh_color_range_m: 0.0   # |w| at the ends of the mesh's colour map [m]; 0: 10 % of the span
     points_qos: reliable      # reliable | sensor_data (best effort); wing/mesh follows it
     segment_topic: servo/segment
+    publish_delay_ms: 5.0     # a sample stamped t is evaluated at t + this [ms]: segments arriving within it are in it
     cache_dir: ""             # modal-solve cache; "" = $EFW_CACHE_DIR or ~/.cache/efw_ros

@@ -68,6 +68,17 @@ def test_wing_health_counts_one_period_then_resets():
     assert (r.level, r.message) == (OK, "OK") and dict(r.values)["samples published (last period)"] == "0"
 
 
+def test_wing_health_late_counts_from_when_a_sample_was_due():
+    """With publish_delay_ms a sample is due its delay after its stamp: late = lag from the stamp
+    at least one period beyond that."""
+    h = WingHealth(period_ns=10_000_000, omega_1=10.0, span=0.5, due_after_ns=5_000_000)
+    h.segment(False)
+    for lag in (5_000_000, 14_999_999, 15_000_000, 30_000_000):
+        h.sample(lag_ns=lag, gamma_dot=0.0, peak_abs_w=0.0)
+    v = dict(h.report().values)
+    assert v["samples late (last period)"] == "2" and v["publication lag max [ms]"] == "30.000"
+
+
 def test_servo_health():
     h = ServoHealth()
     h.accept("sine 0.3 rad at 2 Hz")

@@ -19,7 +19,6 @@ from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 F32 = 2.0 ** -23  # float32 spacing relative to the value
-STALE_NS = 100_000_000  # a cloud may reflect the previous segment for at most this long after a t0
 
 
 @pytest.fixture(scope="module")
@@ -103,25 +102,26 @@ def assert_f32_close(got, ref):
 
 
 def check_clouds(model, rig, segs):
-    """Every cloud equals the core's at its stamp, or (within STALE_NS after a segment start: the
-    cloud was computed before the segment arrived) the core's without that newest segment.
-    Returns (number of clouds, stamps of the stale ones)."""
+    """Every cloud equals the core's at its stamp, the closed form of the whole segment history
+    (the node evaluates a stamp publish_delay_ms after it: no cloud shows a segment continued past
+    a newer one's start). Returns the number of clouds."""
     tl = reference_timeline(segs, model)
-    prev = [reference_timeline(segs[:k], model) if k else None for k in range(len(segs))]
-    starts = np.array([s.t0_ns for s in segs])
     clouds = rig.clouds()
-    stale = []
     for t, c, _ in clouds:
         ref, st = expected_cloud(model, tl, t)
-        if not np.all(np.abs(c - ref) <= F32 * np.abs(ref) + 1e-12):
-            k = int(np.searchsorted(starts, t, side="right")) - 1
-            assert k >= 1 and t - starts[k] < STALE_NS, f"cloud at {t} matches no segment history"
-            ref, st = expected_cloud(model, prev[k], t)
-            stale.append(t)
         assert_f32_close(c, ref)
         np.testing.assert_allclose(c[:, :3], rep103(model.nodes, ref[:, 3], st.gamma), rtol=0, atol=1e-6)
-    print(f"{len(clouds)} clouds, {len(stale)} reflect the previous segment")
-    return len(clouds), stale
+    return len(clouds)
+
+
+def check_modal(rig, tl, messages=None):
+    """Every wing/modal_state (η, η̇) equals the closed form at its stamp; the number checked."""
+    modal = rig.modal.messages if messages is None else messages
+    t = np.array([stamp_ns(m.header.stamp) for m in modal], dtype=np.int64)
+    st = tl.state(t)
+    np.testing.assert_allclose(np.array([list(m.position) for m in modal]).T, st.eta, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(np.array([list(m.velocity) for m in modal]).T, st.eta_dot, rtol=1e-9, atol=1e-13)
+    return len(modal)
 
 
 def test_cloud_layout_and_values_follow_the_core(model, cache_dir):
@@ -141,21 +141,50 @@ def test_cloud_layout_and_values_follow_the_core(model, cache_dir):
         assert (m.height, m.width, m.point_step, m.row_step) == (1, 416, 16, 16 * 416)
         assert m.is_dense and not m.is_bigendian and m.header.frame_id == "wing_hinge"
         assert model.n_nodes == 416
-        n, stale = check_clouds(model, rig, segs)
-        assert n > 80 and len(stale) <= 4, (n, stale)
+        assert check_clouds(model, rig, segs) > 80
         # the modal state at each stamp, and the clouds carry a real deformation
-        tl = reference_timeline(segs, model)
-        modal = rig.modal.messages
-        assert list(modal[0].name) == [f"mode_{r}" for r in range(1, 11)]
-        fresh = [m for m in modal if all(not (0 <= stamp_ns(m.header.stamp) - s.t0_ns < STALE_NS) for s in segs[1:])]
-        t = np.array([stamp_ns(m.header.stamp) for m in fresh], dtype=np.int64)
-        st = tl.state(t)
-        eta = np.array([list(m.position) for m in fresh]).T
-        eta_dot = np.array([list(m.velocity) for m in fresh]).T
-        np.testing.assert_allclose(eta, st.eta, rtol=1e-9, atol=1e-15)
-        np.testing.assert_allclose(eta_dot, st.eta_dot, rtol=1e-9, atol=1e-13)
+        assert list(rig.modal.messages[0].name) == [f"mode_{r}" for r in range(1, 11)]
+        assert check_modal(rig, reference_timeline(segs, model)) > 80
         assert np.abs(np.array([c[:, 3] for _, c, _ in rig.clouds()])).max() > 1e-4  # w of ~ a tenth of a mm
         assert "Traceback" not in rig.wing.output()
+    finally:
+        rig.close()
+
+
+def test_commands_close_to_the_sample_times_are_never_stale(model, cache_dir):
+    """Holds and sines sent at random instants from 4 ms before to 1 ms after the wing's sample times (the grid
+    read from the stamps; the test, the servo and the wing share the system clock): with
+    publish_delay_ms (default 5) every cloud and modal state is the closed form of the whole
+    segment history at its stamp, also the ones stamped just after a segment's start."""
+    rig = Rig({"cache_dir": cache_dir})
+    rng = np.random.default_rng(12)
+    try:
+        period = 10_000_000
+        phase = rig.clouds()[-1][0] % period
+        for _ in range(40):
+            if rng.uniform() < 0.5:
+                cmd = Float64MultiArray(data=[float(rng.uniform(0.05, 0.3)), float(rng.uniform(0.5, 3.0))])
+                pub = rig.sine
+            else:
+                cmd, pub = Float64(data=float(rng.uniform(-0.3, 0.3))), rig.angle
+            now = time.time_ns()
+            grid = now + 30_000_000 + rng.integers(0, 5) * period
+            grid += (phase - grid) % period
+            target = grid + int(rng.uniform(-4e6, 1e6))  # the servo receives it ~1 ms later
+            while time.time_ns() < target:
+                time.sleep(max(0.0, (target - time.time_ns()) * 1e-9 - 0.002) or 0.0)
+            pub.publish(cmd)
+        rig.wait_segments(41)
+        time.sleep(0.3)
+        segs = rig.segments()
+        assert len(segs) == 41
+        stamps = np.array([c[0] for c in rig.clouds()], dtype=np.int64)
+        assert np.all(stamps % period == phase)                               # on the grid
+        after = [int(np.sum((stamps >= s.t0_ns) & (stamps < s.t0_ns + 5_000_000))) for s in segs[1:]]
+        print("segment starts before a cloud stamp [ms]:", sorted(((phase - s.t0_ns) % period) * 1e-6 for s in segs[1:]))
+        assert sum(after) >= 12, after                  # many clouds stamped within 5 ms after a segment start
+        assert check_clouds(model, rig, segs) > 200
+        assert check_modal(rig, reference_timeline(segs, model)) > 200
     finally:
         rig.close()
 
@@ -172,8 +201,7 @@ def test_late_wing_receives_the_recent_segments_and_chains_them(model, cache_dir
         time.sleep(0.5)
         segs = rig.segments()
         assert len(segs) == 2
-        n, stale = check_clouds(model, rig, segs)
-        assert n > 20 and not stale
+        assert check_clouds(model, rig, segs) > 20
         assert min(t for t, _, _ in rig.clouds()) > segs[1].t0_ns + 900_000_000   # it did start late
         assert "does not start at rest" not in rig.wing.output()
         # and its γ equals the servo's (servo joint_states interpolated by the closed form)
@@ -216,12 +244,8 @@ def test_sim_time_stamps_follow_clock_and_gammas_agree(model, cache_dir):
         servo_t = {stamp_ns(m.header.stamp): m.position[0] for m in rig.joints.messages}
         clouds = rig.clouds()
         assert set(servo_t) <= published and {c[0] for c in clouds} <= published
-        n, stale = check_clouds(model, rig, segs)
-        # a cloud can reflect the previous segment only if that segment reached the wing after
-        # the next /clock step (the executors order it); with the clock held between steps, rare
-        assert len(stale) <= 2, stale
-        common = sorted(set(servo_t) & {c[0] for c in clouds} & {x for x in published if x > segs[1].t0_ns}
-                        - set(stale))
+        check_clouds(model, rig, segs)     # a stamp is evaluated a /clock step later, its segments received
+        common = sorted(set(servo_t) & {c[0] for c in clouds} & {x for x in published if x > segs[1].t0_ns})
         assert len(common) >= 60
         by_t = {c[0]: c[1] for c in clouds}
         g_servo = np.array([servo_t[x] for x in common])
@@ -359,8 +383,7 @@ def test_modes_file_damping_and_sensor_data_qos(tmp_path, model):
         time.sleep(0.8)
         ref_model = load_modal_model(path).truncated(3).with_damping([0.02, 0.03, 0.04])
         segs = rig.segments()
-        n, stale = check_clouds(ref_model, rig, segs)
-        assert n > 20 and len(stale) <= 2
+        assert check_clouds(ref_model, rig, segs) > 20
         assert rig.clouds()[0][2].header.frame_id == "left_wing"
         m = rig.modal.messages[-1]
         assert list(m.name) == ["mode_1", "mode_2", "mode_3"]

@@ -20,7 +20,8 @@ The linear model's validity, over the last period (thresholds ``ValidityLimits``
 Operation:
 - wing: WARN while no segment has arrived (nothing is published), when a segment was missed
   (re-synchronised) in the period, or when more than 10 % of the period's samples were published
-  at least one period after their stamp (the node does not keep its rate: the grid catches up);
+  at least one period after they were due (their stamp plus ``due_after_ns``: wing_node's
+  ``publish_delay_ms``) (the node does not keep its rate: the grid catches up);
   ERROR when samples could not be published at all (older than the kept history).
 - servo: WARN when a command was rejected in the period; ERROR when commands were lost
   (command-queue overflow) or samples could not be published.
@@ -110,11 +111,15 @@ def _ms(ns: float) -> str:
 
 
 class WingHealth:
-    """wing_node's counts: ``sample`` per published sample, ``unpublished`` per sample that could
-    not be, ``segment`` per chained segment; ``report()`` closes the period."""
+    """wing_node's counts: ``sample`` per published sample (its lag from the stamp), ``unpublished``
+    per sample that could not be, ``segment`` per chained segment; ``report()`` closes the period.
+    A sample is late when published at least a period after it was due, ``due_after_ns`` after its
+    stamp."""
 
-    def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS):
+    def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS,
+                 due_after_ns: int = 0):
         self.period_ns = int(period_ns)
+        self.due_after_ns = int(due_after_ns)
         self.omega_1_sq = float(omega_1) ** 2
         self.span = float(span)
         self.limits = limits
@@ -132,7 +137,7 @@ class WingHealth:
         self.lag_sum_ns += lag_ns
         if lag_ns > self.max_lag_ns:
             self.max_lag_ns = lag_ns
-        if lag_ns >= self.period_ns:
+        if lag_ns >= self.period_ns + self.due_after_ns:
             self.late += 1
         g2 = gamma_dot * gamma_dot
         if g2 > self.peak_gamma_dot_sq:

@@ -38,8 +38,9 @@ class SampleGrid:
         return list(range(first, newest + 1, p))
 
 
-def sample_grid(node, rate_hz: float, catch_up_s: float = 0.25) -> SampleGrid:
+def sample_grid(node, rate_hz: float, catch_up_s: float = 0.25, lead_ns: int = 0) -> SampleGrid:
     """A SampleGrid at ``rate_hz`` anchored just before now (the node's timer starts now), catching
-    up at most ``catch_up_s`` of missed samples."""
+    up at most ``catch_up_s`` of missed samples; ``lead_ns`` earlier for a node that evaluates a
+    sample ``lead_ns`` after its stamp (wing_node's ``publish_delay_ms``)."""
     now = int(node.get_clock().now().nanoseconds)
-    return SampleGrid(rate_hz, max(0, now - 50_000), max(1, int(math.ceil(catch_up_s * rate_hz))))
+    return SampleGrid(rate_hz, max(0, now - 50_000 - int(lead_ns)), max(1, int(math.ceil(catch_up_s * rate_hz))))

@@ -78,6 +78,9 @@ class WingNode(Node):
                                   "wing/points QoS: 'reliable' or 'sensor_data' (best effort) (restart)", read_only=True)
         p["segment_topic"] = declare(self, "segment_topic", topics.SEGMENT, "servo segment topic (restart)",
                                      read_only=True)
+        p["publish_delay_ms"] = declare(self, "publish_delay_ms", 5.0, "a sample stamped t is evaluated once the "
+                                        "node clock reaches t + this delay [ms], so a segment that reaches the node "
+                                        "within it is in the sample (restart)", low=0.0, high=1000.0, read_only=True)
         p["cache_dir"] = declare(self, "cache_dir", "", "modal-solve cache; empty: $EFW_CACHE_DIR or "
                                  "~/.cache/efw_ros (restart)", read_only=True)
         points_qos = output_qos(p["points_qos"])  # validates the name
@@ -91,11 +94,12 @@ class WingNode(Node):
         self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
         self._published = False
         self._quiet_from_ns = 0  # before the first publication: no segment arrived since (node clock)
+        self._delay_ns = int(round(p["publish_delay_ms"] * 1e6))
 
         log = self.get_logger()
         # the grid is anchored just before its timer starts (the timer's phase); the outputs are
         # built afterwards (their templates take ~0.1 s), before the first callback can run (spin)
-        self._grid = sample_grid(self, p["publish_rate_hz"])
+        self._grid = sample_grid(self, p["publish_rate_hz"], lead_ns=self._delay_ns)
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         period_ns = self._grid.period_ns
         mesh_every, elements = 0, None
@@ -110,7 +114,7 @@ class WingNode(Node):
             self, model, frame_id=p["frame_id"], side=side, points_qos=points_qos, state_qos=output_qos("reliable"),
             mesh_qos=mesh_qos(p["points_qos"]), period_ns=period_ns, mesh_every=mesh_every, color_range=color_range,
             elements=elements, log=log.warning)
-        self._health = WingHealth(period_ns, float(model.omega[0]), wing_span(model.nodes))
+        self._health = WingHealth(period_ns, float(model.omega[0]), wing_span(model.nodes), due_after_ns=self._delay_ns)
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
         self._hardware_id = p["joint_name"]
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
@@ -132,16 +136,22 @@ class WingNode(Node):
     def _on_segment(self, msg):
         """Decode ``msg`` and every segment waiting behind it (``take_pending``): a burst is
         chained by one tick, never split by it."""
-        for m in (msg, *take_pending(self._segment_sub)):
+        self._on_segments((msg, *take_pending(self._segment_sub)))
+
+    def _on_segments(self, msgs):
+        n = len(self._pending)
+        for m in msgs:
             try:
                 self._pending.append(decode_segment(m))
             except InputError as exc:
                 self.get_logger().warning(f"ignored a malformed segment: {exc}")
-        if not self._published:
+        if not self._published and len(self._pending) > n:
             self._quiet_from_ns = int(self.get_clock().now().nanoseconds) + STARTUP_QUIET_NS
 
     def _apply_pending(self):
-        """Chain every segment received since the last tick, in order, exactly."""
+        """Chain every segment received since the last tick, in order, exactly, including those
+        still waiting in the subscription's queue (the executor may run the timer first)."""
+        self._on_segments(take_pending(self._segment_sub))
         while self._pending:
             self._apply(self._pending.popleft())
 
@@ -177,7 +187,7 @@ class WingNode(Node):
         else:
             self.get_logger().warning(f"clock jumped back from {self._last_ns} ns to {now} ns, before the kept history "
                                       f"(from {start} ns): restarting at rest holding γ={tl.last.gamma0:.6g} rad")
-        self._grid.restart(now)
+        self._grid.restart(now)  # stamps from now on, each evaluated publish_delay_ms after it
 
     # -- output --------------------------------------------------------------------------------
     def _tick(self):
@@ -191,7 +201,7 @@ class WingNode(Node):
             self._jump_back(now)
         self._last_ns = now
         timeline, outputs, health = self._follower.timeline, self._outputs, self._health
-        for t in self._grid.due(now):
+        for t in self._grid.due(now - self._delay_ns):  # every stamp publish_delay_ms old, the segments received
             try:
                 st = timeline.state(t)
             except InputError as exc:  # before the first segment or the kept history: nothing to publish

@@ -13,6 +13,8 @@
     mesh_rate_hz: 20.0        # wing/mesh rate [Hz] (every k-th sample, k = round(publish_rate_hz / this)); 0: off
     mesh_color_range_m: 0.0   # |w| at the ends of the mesh's colour map [m]; 0: 10 % of the span
     points_qos: reliable      # reliable | sensor_data (best effort); wing/mesh follows it
+    input: segments           # segments (servo_node's servo/segment) | joint_states (a measured flap angle, entry joint_name)
+    max_sample_gap_s: 0.1     # input joint_states: a longer gap between samples restarts the modes at rest [s]
     segment_topic: servo/segment
     publish_delay_ms: 5.0     # a sample stamped t is evaluated at t + this [ms]: segments arriving within it are in it
     cache_dir: ""             # modal-solve cache; "" = $EFW_CACHE_DIR or ~/.cache/efw_ros

@@ -18,10 +18,12 @@ The linear model's validity, over the last period (thresholds ``ValidityLimits``
   the quadratic moment terms ≈ 3 %, the same few percent as the centrifugal limit; the paper's
   scenario (12.5 %) passes.
 Operation:
-- wing: WARN while no segment has arrived (nothing is published), when a segment was missed
-  (re-synchronised) in the period, or when more than 10 % of the period's samples were published
-  at least one period after they were due (their stamp plus ``due_after_ns``: wing_node's
-  ``publish_delay_ms``) (the node does not keep its rate: the grid catches up);
+- wing: WARN while no segment (input joint_states: no sample) has arrived (nothing is
+  published), when a segment was missed (re-synchronised), joint_states samples were rejected or
+  the modes restarted at rest (a gap in the samples, a clock jump back) in the period, or when
+  more than 10 % of the period's samples were published at least one period after they were due
+  (their stamp plus ``due_after_ns``: wing_node's ``publish_delay_ms``, or the sample interval
+  with joint states) (the node does not keep its rate: the grid catches up);
   ERROR when samples could not be published at all (older than the kept history).
 - servo: WARN when a command was rejected in the period; ERROR when commands were lost
   (command-queue overflow) or samples could not be published.
@@ -64,13 +66,21 @@ def _worst(problems: List[Tuple[int, str]]) -> Tuple[int, str]:
 
 
 def wing_level(*, started: bool, samples: int, late: int, unpublished: int, resynchronised: int,
-               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS) -> Tuple[int, str]:
+               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS, rejected: int = 0,
+               restarts: int = 0, waiting: str = "the servo's segments") -> Tuple[int, str]:
     """(level, message) of a wing over one period: ``samples`` published, ``late`` of them at
-    least a period after their stamp, ``unpublished`` not published, ``resynchronised`` segments
-    missed; ``centrifugal`` = peak γ̇²/ω₁², ``deflection`` = peak |w|/span."""
+    least a period after they were due, ``unpublished`` not published, ``resynchronised`` segments
+    missed, ``rejected`` joint-state samples rejected, ``restarts`` of the modes at rest (a gap in
+    the joint states, a clock jump back); ``centrifugal`` = peak γ̇²/ω₁², ``deflection`` = peak
+    |w|/span; ``waiting`` names the input in the not-started message."""
     if not started:
-        return WARN, "waiting for the servo's segments: nothing published"
+        return WARN, f"waiting for {waiting}: nothing published"
     problems = []
+    if rejected:
+        problems.append((WARN, f"{rejected} joint_states sample(s) rejected"))
+    if restarts:
+        problems.append((WARN, f"modes restarted at rest {restarts} time(s) (a gap in the samples or a clock jump "
+                               "back)"))
     if unpublished:
         problems.append((ERROR, f"{unpublished} sample(s) not published (older than the kept history)"))
     if centrifugal > limits.centrifugal:
@@ -114,12 +124,16 @@ class WingHealth:
     """wing_node's counts: ``sample`` per published sample (its lag from the stamp), ``unpublished``
     per sample that could not be, ``segment`` per chained segment; ``report()`` closes the period.
     A sample is late when published at least a period after it was due, ``due_after_ns`` after its
-    stamp."""
+    stamp. ``input`` 'joint_states': ``sample_taken`` per accepted measured sample,
+    ``rejected_sample`` per rejected one, ``restarted`` per restart of the modes at rest, all
+    reported."""
 
     def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS,
-                 due_after_ns: int = 0):
+                 due_after_ns: int = 0, input: str = "segments"):
         self.period_ns = int(period_ns)
         self.due_after_ns = int(due_after_ns)
+        self.joint_states = input == "joint_states"
+        self.total_taken = self.total_rejected = self.total_restarts = 0
         self.omega_1_sq = float(omega_1) ** 2
         self.span = float(span)
         self.limits = limits
@@ -129,6 +143,7 @@ class WingHealth:
 
     def _reset(self):
         self.samples = self.late = self.unpublished_samples = self.resynchronised = 0
+        self.rejected = self.restarts = 0
         self.lag_sum_ns = self.max_lag_ns = 0
         self.peak_gamma_dot_sq = self.peak_abs_w = 0.0
 
@@ -148,6 +163,18 @@ class WingHealth:
     def unpublished(self) -> None:
         self.unpublished_samples += 1
 
+    def sample_taken(self) -> None:
+        self.started = True
+        self.total_taken += 1
+
+    def rejected_sample(self) -> None:
+        self.rejected += 1
+        self.total_rejected += 1
+
+    def restarted(self) -> None:
+        self.restarts += 1
+        self.total_restarts += 1
+
     def segment(self, resynchronised: bool) -> None:
         self.started = True
         self.total_segments += 1
@@ -160,14 +187,23 @@ class WingHealth:
         deflection = self.peak_abs_w / self.span
         level, message = wing_level(started=self.started, samples=self.samples, late=self.late,
                                     unpublished=self.unpublished_samples, resynchronised=self.resynchronised,
-                                    centrifugal=centrifugal, deflection=deflection, limits=self.limits)
+                                    centrifugal=centrifugal, deflection=deflection, limits=self.limits,
+                                    rejected=self.rejected, restarts=self.restarts,
+                                    waiting="joint_states samples" if self.joint_states else "the servo's segments")
         self.total_samples += self.samples
         self.total_unpublished += self.unpublished_samples
         mean = self.lag_sum_ns / self.samples if self.samples else 0.0
         lim = self.limits
+        if self.joint_states:
+            inputs = (("joint_states samples taken", str(self.total_taken)),
+                      ("joint_states samples rejected", str(self.total_rejected)),
+                      ("joint_states samples rejected (last period)", str(self.rejected)),
+                      ("modes restarted at rest", str(self.total_restarts)))
+        else:
+            inputs = (("segments chained", str(self.total_segments)),
+                      ("segments re-synchronised", str(self.total_resynchronised)))
         values = (
-            ("segments chained", str(self.total_segments)),
-            ("segments re-synchronised", str(self.total_resynchronised)),
+            *inputs,
             ("samples published (last period)", str(self.samples)),
             ("samples late (last period)", str(self.late)),
             ("samples not published (last period)", str(self.unpublished_samples)),

@@ -39,6 +39,14 @@ def output_qos(kind: str = "reliable") -> QoSProfile:
     raise InputError("points_qos", f"expected 'reliable' or 'sensor_data', got {kind!r}")
 
 
+def sample_subscription_qos(depth: int = 1000) -> QoSProfile:
+    """Subscriber side of measured samples (wing_node's ``joint_states``): reliable, volatile,
+    keep last ``depth`` (a reliable publisher's burst waits; a best-effort publisher, e.g. a
+    driver with ``sensor_data``, does not match)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 #: keep-last depth of ``wing/mesh``: a lagging viewer gets the newest surfaces (~90 kB each)
 MESH_DEPTH = 5
 

@@ -1,0 +1,242 @@
+"""What drives wing_node's modes (parameter ``input``): the servo's segments (``SegmentSource``)
+or a measured flap angle (``JointStateSource``). Both own their subscription and core follower
+and offer the small interface the node's tick uses, so wing_node does the same per tick whatever
+the input (docs/nodes.md "The two inputs"):
+
+- ``take()``: take what is still waiting in the subscription's queue (the executor may run the
+  timer before the subscription);
+- ``ready(now)``: something to publish from (segments: the first ones and the start-up quiet
+  period of a late joiner's history);
+- ``horizon(now)``: the newest stamp that may be evaluated now;
+- ``state(t)``: the ``timeline.State`` at stamp t, None where the input does not cover t (the
+  sample is skipped), InputError where it cannot be evaluated (older than the kept history);
+- ``clock_jumped_back(now, last)``: the node clock went back from ``last`` to ``now``;
+- ``take_grid_restart()``: a stamp to re-anchor the publication grid at (the input's clock went
+  back), else None.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Optional
+
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..core.errors import InputError
+from ..core.measured import GAP_RESTARTED, JointStateFollower
+from ..core.timeline import NOT_AT_REST, RESTARTED, RESYNCHRONISED, TRUNCATED, SegmentFollower
+from ..interfaces.wire import decode_segment, stamp_ns
+from .intake import take_pending
+from .publication import HISTORY
+from .qos import sample_subscription_qos, segment_subscription_qos
+
+SEGMENTS, JOINT_STATES = "segments", "joint_states"
+INPUTS = (SEGMENTS, JOINT_STATES)
+SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1 kHz commands can wait, none is lost
+#: before its first publication the node waits until no segment has arrived for this long: a late
+#: joiner receives the servo's transient-local history (up to SEGMENT_HISTORY segments) as a burst,
+#: and a cloud published in the middle of it would show a command that the history already replaced
+STARTUP_QUIET_NS = 50_000_000
+#: keep-last depth of the joint_states subscription (reliable): 1 s of 1 kHz samples can wait
+JOINT_STATE_QUEUE = 1000
+
+
+def require_input(name: str) -> str:
+    if name not in INPUTS:
+        raise InputError("input", f"must be one of {', '.join(INPUTS)}, got {name!r}")
+    return name
+
+
+class SegmentSource:
+    """``servo/segment`` chained into one Timeline (``timeline.SegmentFollower``); a sample
+    stamped t may be evaluated once the node clock reaches t + ``delay_ns``."""
+
+    def __init__(self, node, model, topic: str, delay_ns: int, health):
+        self._node, self._health, self._delay = node, health, int(delay_ns)
+        self._log = node.get_logger()
+        self.follower = SegmentFollower.from_model(model, max_segments=HISTORY)
+        self._pending = deque()  # decoded segments not yet in the timeline (chained at the next tick)
+        self._first = True        # before the first publication
+        self._quiet_from_ns = 0   # before it: no segment arrived since (node clock)
+        self._sub = node.create_subscription(Float64MultiArray, topic, self._on_segment,
+                                             segment_subscription_qos(SEGMENT_QUEUE))
+
+    def _now(self) -> int:
+        return int(self._node.get_clock().now().nanoseconds)
+
+    def _on_segment(self, msg):
+        """Decode ``msg`` and every segment waiting behind it (``take_pending``): a burst is
+        chained by one tick, never split by it."""
+        self._decode((msg, *take_pending(self._sub)))
+
+    def _decode(self, msgs):
+        n = len(self._pending)
+        for m in msgs:
+            try:
+                self._pending.append(decode_segment(m))
+            except InputError as exc:
+                self._log.warning(f"ignored a malformed segment: {exc}")
+        if self._first and len(self._pending) > n:
+            self._quiet_from_ns = self._now() + STARTUP_QUIET_NS
+
+    def take(self) -> None:
+        """Chain every segment received since the last tick, in order, exactly, including those
+        still waiting in the subscription's queue."""
+        self._decode(take_pending(self._sub))
+        while self._pending:
+            self._apply(self._pending.popleft())
+
+    def _apply(self, seg):
+        """Chain ``seg`` into the one Timeline and log what that took."""
+        log = self._log
+        tl = self.follower.timeline
+        events = self.follower.follow(seg)
+        self._health.segment(RESYNCHRONISED in events)
+        if NOT_AT_REST in events:
+            log.warning(f"first segment (t0={seg.t0_ns} ns) does not start at rest: the modal state before it "
+                        "is unknown, starting the modes at rest")
+        if RESTARTED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns is older than the kept history (from {tl.start_ns} ns; clock "
+                        "jumped back?): restarting from it with the modes at rest")
+        if TRUNCATED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns is older than the current one (clock jumped back?): "
+                        "continuing from the history's state there", throttle_duration_sec=1.0)
+        if RESYNCHRONISED in events:
+            log.warning(f"segment t0={seg.t0_ns} ns starts at γ={seg.gamma0!r}, γ̇={seg.gamma_dot0!r}, not where this "
+                        "node's servo state was (a segment was missed?): taking the servo state from the segment "
+                        f"({self.follower.resynchronised} so far)", throttle_duration_sec=1.0)
+
+    def ready(self, now: int) -> bool:
+        if self.follower.timeline is None:
+            return False
+        if self._first and 0 < self._quiet_from_ns - now <= STARTUP_QUIET_NS:
+            return False  # the first segments may still be arriving (a late joiner's history)
+        self._first = False
+        return True
+
+    def horizon(self, now: int) -> int:
+        return now - self._delay
+
+    def state(self, t: int):
+        return self.follower.timeline.state(t)
+
+    def clock_jumped_back(self, now: int, last: int) -> None:
+        """``Timeline.clock_jumped_back`` decides (the history's state there until the servo's
+        next segment, or a restart at rest before the kept history, as the servo does and
+        publishes)."""
+        tl = self.follower.timeline
+        start = tl.start_ns
+        if tl.clock_jumped_back(now, last) == TRUNCATED:
+            self._log.warning(f"clock jumped back from {last} ns to {now} ns: continuing from the history's state "
+                              "there")
+        else:
+            self._log.warning(f"clock jumped back from {last} ns to {now} ns, before the kept history (from {start} "
+                              f"ns): restarting at rest holding γ={tl.last.gamma0:.6g} rad")
+
+    def take_grid_restart(self) -> Optional[int]:
+        return None
+
+
+class JointStateSource:
+    """``joint_states`` (sensor_msgs/JointState), the entry ``joint_name``: stamp t_k, position
+    γ_k, velocity γ̇_k (optional), into a ``core.measured.JointStateFollower`` (cubic Hermite γ
+    between samples, every mode exact for its linear γ̈). A stamp t is evaluated once the samples
+    cover it and the node clock has reached t + ``delay_ns``: never extrapolated.
+
+    Rejected with a throttled warning, the state unchanged (counted ``rejected_sample``): no
+    ``joint_name`` entry, positions (or non-empty velocities) not one per name, non-finite
+    values, a stamp equal to or older than the newest sample within the kept history. A sample
+    more than ``max_gap_ns`` after the previous one, or older than the kept history, restarts the
+    modes at rest there with a warning (counted ``restarted``). ``on_samples()`` is called after
+    each batch of samples (wing_node's tick)."""
+
+    def __init__(self, node, model, topic: str, joint_name: str, max_gap_ns: int, delay_ns: int, health,
+                 on_samples=None):
+        self._node, self._model, self._health, self._on_samples = node, model, health, on_samples
+        self._log = node.get_logger()
+        self._joint, self._max_gap, self._delay = joint_name, int(max_gap_ns), int(delay_ns)
+        self.follower = self._new_follower()
+        self._grid_restart: Optional[int] = None
+        self._sub = node.create_subscription(JointState, topic, self._on_joint_states,
+                                             sample_subscription_qos(JOINT_STATE_QUEUE))
+
+    def _new_follower(self) -> JointStateFollower:
+        return JointStateFollower.from_model(self._model, max_sample_gap_ns=self._max_gap)
+
+    def _on_joint_states(self, msg):
+        """Add ``msg`` and every sample waiting behind it, then ``on_samples()`` (the node's tick:
+        the stamps they cover are published now, not at the next timer tick)."""
+        for m in (msg, *take_pending(self._sub)):
+            self._add(m)
+        if self._on_samples is not None:
+            self._on_samples()
+
+    def take(self) -> None:
+        for m in take_pending(self._sub):
+            self._add(m)
+
+    def _reject(self, reason: str) -> None:
+        self._health.rejected_sample()
+        self._log.warning(f"joint_states sample rejected: {reason}; state unchanged", throttle_duration_sec=1.0)
+
+    def _add(self, msg) -> None:
+        names = list(msg.name)
+        if self._joint not in names:
+            return self._reject(f"no joint named {self._joint!r} (names {names})")
+        n, npos, nvel = len(names), len(msg.position), len(msg.velocity)
+        if npos != n or nvel not in (0, n):
+            return self._reject(f"{n} names, {npos} positions, {nvel} velocities (positions and velocities must "
+                                "have one per name; velocities may be empty)")
+        i = names.index(self._joint)
+        t = stamp_ns(msg.header.stamp)
+        gamma = float(msg.position[i])
+        gamma_dot = float(msg.velocity[i]) if nvel else None
+        f = self.follower
+        last = f.latest_sample_ns
+        try:
+            events = f.add(t, gamma, gamma_dot)
+        except InputError as exc:
+            return self._reject(str(exc))
+        self._health.sample_taken()
+        if last is not None:
+            per = 1 if gamma_dot is not None else 2        # without velocities an interval completes a sample later
+            self._health.due_after_ns = max(self._delay, per * max(0, t - last))
+        if GAP_RESTARTED in events:
+            self._health.restarted()
+            self._log.warning(f"joint_states: {(t - last) * 1e-9:.4g} s since the previous sample (more than "
+                              f"max_sample_gap_s): restarting the modes at rest at {t} ns (the state across the "
+                              "gap is unknown)")
+        if RESTARTED in events:
+            self._health.restarted()
+            self._grid_restart = t
+            self._log.warning(f"joint_states: stamp {t} ns is older than the kept samples (clock jumped back?): "
+                              "restarting the modes at rest there")
+
+    def ready(self, now: int) -> bool:
+        return self.follower.end_ns is not None
+
+    def horizon(self, now: int) -> int:
+        return min(self.follower.end_ns, now - self._delay)
+
+    def state(self, t: int):
+        return self.follower.state(t)
+
+    def clock_jumped_back(self, now: int, last: int) -> None:
+        """The node clock went back: the samples before are another run; the modes restart at
+        rest from the next sample (as a stamp older than the kept samples does)."""
+        self.follower = self._new_follower()
+        self._health.restarted()
+        self._log.warning(f"clock jumped back from {last} ns to {now} ns: restarting the modes at rest from the next "
+                          "joint_states sample")
+
+    def take_grid_restart(self) -> Optional[int]:
+        t, self._grid_restart = self._grid_restart, None
+        return t
+
+
+def max_gap_ns(seconds: float) -> int:
+    """``max_sample_gap_s`` in integer ns (> 0)."""
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise InputError("max_sample_gap_s", f"must be > 0, got {seconds!r}")
+    return int(round(seconds * 1e9))

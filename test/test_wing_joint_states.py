@@ -205,6 +205,65 @@ def test_bad_samples_change_nothing_and_a_gap_restarts_at_rest(model, cache_dir)
         wing.close()
 
 
+def test_sim_time_clock_jump_back_restarts_at_rest(model, cache_dir):
+    """Sim time: the clock and the samples' stamps advance together in 5 ms steps, then the clock
+    jumps back 0.2 s (into the kept samples) and the samples follow it: the wing warns, restarts
+    the modes at rest from the first sample after the jump (not rejected as old), its grid
+    restarts there, and its modal state equals a follower fed with the samples after the jump;
+    never NaN."""
+    from nodetools import ClockDriver
+    ros = RosHarness("wing_js_clock_test")
+    wing = None
+    try:
+        clock = ClockDriver(ros)
+        pub = ros.publisher("joint_states", JointState, QoSProfile(depth=1000))
+        modal = ros.subscribe("wing/modal_state", JointState, 1000)
+        t = 1_000_000_000_000
+        clock.set(t)
+        wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache_dir, "input": "joint_states",
+                                                    "use_sim_time": True})
+        assert ros.wait_for(lambda: pub.get_subscription_count() >= 1, 40), wing.output()
+        time.sleep(0.5)
+
+        def gamma(t):
+            s = t * 1e-9
+            return 0.2 * np.sin(2 * np.pi * 3.0 * s), 0.2 * 2 * np.pi * 3.0 * np.cos(2 * np.pi * 3.0 * s)
+
+        def run(t, n, follower=None):
+            for _ in range(n):
+                clock.set(t)
+                time.sleep(0.002)
+                g, gd = gamma(t)
+                pub.publish(joint_state(t, ("flap",), [g], [gd]))
+                if follower is not None:
+                    follower.add(t, g, gd)
+                time.sleep(0.006)
+                t += 5_000_000
+            return t
+
+        t = run(t, 80)
+        assert ros.wait_for(lambda: len(modal) >= 20, 5), wing.output()
+        k = len(modal)
+        t_back = t - 200_000_000
+        after = JointStateFollower.from_model(model)
+        run(t_back, 60, after)
+        time.sleep(0.2)
+        out = wing.output()
+        assert "clock jumped back" in out and "rejected" not in out, out
+        msgs = [m for m in modal.messages[k:] if stamp_ns(m.header.stamp) < t]
+        tm = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64)
+        assert len(tm) >= 20 and tm[0] >= t_back and np.all(np.diff(tm) == PERIOD)
+        eta = np.array([list(m.position) for m in msgs]).T
+        assert np.all(np.isfinite(eta)) and np.abs(eta).max() > 1e-5
+        st = after.state(tm)
+        np.testing.assert_allclose(eta, st.eta, rtol=1e-9, atol=1e-15)
+        assert wing.alive()
+    finally:
+        ros.close()
+        if wing is not None:
+            wing.close()
+
+
 @pytest.mark.parametrize("params, text", [
     ({"input": "joints"}, "input"),
     ({"input": "joint_states", "max_sample_gap_s": 0.0}, "max_sample_gap_s"),

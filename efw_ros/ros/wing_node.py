@@ -128,7 +128,7 @@ class WingNode(Node):
             waits_for = p["segment_topic"]
         else:
             self._source = JointStateSource(self, model, topics.JOINT_STATES, p["joint_name"], gap_ns, self._delay_ns,
-                                            self._health, on_samples=self._tick)  # publish once covered
+                                            self._health, on_samples=self._tick, check_clock=self._check_clock)
             waits_for = f"{topics.JOINT_STATES} ({p['joint_name']!r}) covers a stamp"
         self.create_timer(1.0, self._publish_diagnostics)
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
@@ -138,15 +138,23 @@ class WingNode(Node):
                  f"{mesh}")
 
     # -- output --------------------------------------------------------------------------------
+    def _check_clock(self) -> int:
+        """The node clock now; if it went back, the source decides what that means (segments:
+        ``Timeline.clock_jumped_back``; joint states: a restart at rest) and the grid restarts."""
+        now = int(self.get_clock().now().nanoseconds)
+        if now < self._last_ns:
+            self._source.clock_jumped_back(now, self._last_ns)
+            self._grid.restart(now)  # stamps from now on, each evaluated publish_delay_ms after it
+            self._last_ns = now
+        return now
+
     def _tick(self):
         src = self._source
+        self._check_clock()
         src.take()
         now = int(self.get_clock().now().nanoseconds)
         if not src.ready(now):
             return
-        if now < self._last_ns:
-            src.clock_jumped_back(now, self._last_ns)
-            self._grid.restart(now)  # stamps from now on, each evaluated publish_delay_ms after it
         self._last_ns = now
         anchor = src.take_grid_restart()
         if anchor is not None:

@@ -149,11 +149,12 @@ class JointStateSource:
     values, a stamp equal to or older than the newest sample within the kept history. A sample
     more than ``max_gap_ns`` after the previous one, or older than the kept history, restarts the
     modes at rest there with a warning (counted ``restarted``). ``on_samples()`` is called after
-    each batch of samples (wing_node's tick)."""
+    each batch of samples (wing_node's tick), ``check_clock()`` before it."""
 
     def __init__(self, node, model, topic: str, joint_name: str, max_gap_ns: int, delay_ns: int, health,
-                 on_samples=None):
+                 on_samples=None, check_clock=None):
         self._node, self._model, self._health, self._on_samples = node, model, health, on_samples
+        self._check_clock = check_clock
         self._log = node.get_logger()
         self._joint, self._max_gap, self._delay = joint_name, int(max_gap_ns), int(delay_ns)
         self.follower = self._new_follower()
@@ -166,7 +167,10 @@ class JointStateSource:
 
     def _on_joint_states(self, msg):
         """Add ``msg`` and every sample waiting behind it, then ``on_samples()`` (the node's tick:
-        the stamps they cover are published now, not at the next timer tick)."""
+        the stamps they cover are published now, not at the next timer tick). ``check_clock()``
+        first: after a clock jump back the new samples start a new run, not rejected as old."""
+        if self._check_clock is not None:
+            self._check_clock()
         for m in (msg, *take_pending(self._sub)):
             self._add(m)
         if self._on_samples is not None:

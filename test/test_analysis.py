@@ -275,9 +275,10 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, small_wing):
     other_wing.write_text(_y.safe_dump(cfg))
     _one_line_exit_2(efw("analyze", str(good), "--out", str(tmp_path / "o"), "--config", str(other_wing),
                          "--cache-dir", str(cache)), "chordwise positions")
-    # no servo/segment: nothing to re-evaluate
+    # neither servo/segment nor joint_states: nothing to re-evaluate (with joint_states only, the
+    # run is taken as joint-state-driven: test_wing_joint_states.py)
     noseg = tmp_path / "noseg"
-    write_bag(noseg, model, topics={"joint_states", "wing/points"})
+    write_bag(noseg, model, topics={"wing/points"})
     _one_line_exit_2(efw("analyze", str(noseg), "--out", str(tmp_path / "o"), *common), "servo/segment")
 
 

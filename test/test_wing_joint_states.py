@@ -264,6 +264,59 @@ def test_sim_time_clock_jump_back_restarts_at_rest(model, cache_dir):
             wing.close()
 
 
+def test_a_recorded_joint_state_driven_run_is_reanalysed(tmp_path, model, cache_dir):
+    """efw record of a wing_node with input joint_states (no servo_node, no servo/segment): efw
+    analyze replays the recorded joint_states through the node's rules and finds every cloud,
+    modal state and wrench equal to it (float32 / 1e-9), the gap's restart included; with another
+    damping the same bag does not match (the check can fail)."""
+    from nodetools import NodeProcess
+
+    from efw_ros.analysis.bag import read_bag
+    from efw_ros.analysis.reevaluation import POINT_TOL, W_TOL, reevaluate
+    from efw_ros.analysis.report import analyze
+    bag = tmp_path / "bag"
+    ros = RosHarness("wing_js_record_test")
+    rec = NodeProcess("efw_ros.cli", args=["record", "--out", str(bag), "joint_states", "wing/points",
+                                           "wing/modal_state", "wing/hinge_wrench"])
+    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache_dir, "input": "joint_states", "mesh_rate_hz": 0.0})
+    try:
+        assert ros.wait_for(lambda: "recording into" in rec.output() or not rec.alive(), 30), rec.output()
+        pub = ros.publisher("joint_states", JointState, QoSProfile(depth=1000))
+        outs = ("/wing/points", "/wing/modal_state", "/wing/hinge_wrench")     # the recorder subscribed to them
+        assert ros.wait_for(lambda: pub.get_subscription_count() >= 2 and
+                            all(ros.node.count_subscribers(o) >= 1 for o in outs), 40), (wing.output(), rec.output())
+        time.sleep(0.5)
+        t0 = time.time_ns()
+        sent = 0
+        for k in range(300):
+            if k == 200:
+                time.sleep(0.2)                                        # a gap: restart at rest
+            t = time.time_ns()
+            s = (t - t0) * 1e-9
+            g, gd = 0.4 * np.sin(np.pi * 2.0 * s) ** 2, 0.4 * 2 * np.pi * np.sin(2 * np.pi * 2.0 * s)
+            pub.publish(joint_state(t, ("flap",), [g], [gd]))
+            sent += 1
+            time.sleep(0.005)
+        time.sleep(0.5)
+        assert rec.stop() == 0, rec.output()
+    finally:
+        ros.close()
+        rec.close()
+        wing.close()
+    a = analyze(bag, tmp_path / "out", model, gif=False)
+    r = a.reevaluation
+    assert (r.input, r.n_samples, r.n_samples_rejected, r.n_restarts) == ("joint_states", sent, 0, 1)
+    assert a.recording.points_t_ns.size >= 100 and r.n_wrench >= 100, (a.recording.points_t_ns - t0) * 1e-9
+    assert r.points_xyz <= POINT_TOL and r.points_w <= W_TOL and r.eta_rel <= 1e-9, r
+    assert r.wrench_settled <= 1e-9 * np.abs(a.recording.wrench).max() and r.n_unexplained == 0, r
+    assert np.abs(a.recording.eta).max() > 1e-4                   # a moving wing
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "## Input: measured joint_states" in text and f"from the {sent} recorded samples" in text
+    assert "1 restart(s) at rest after a gap" in text and "messages equal to neither: 0" in text
+    other = reevaluate(read_bag(bag), model.with_damping([0.05] * model.n_modes))
+    assert other.n_unexplained > 50 and other.eta_rel > 1e-3
+
+
 @pytest.mark.parametrize("params, text", [
     ({"input": "joints"}, "input"),
     ({"input": "joint_states", "max_sample_gap_s": 0.0}, "max_sample_gap_s"),

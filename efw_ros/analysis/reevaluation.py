@@ -9,6 +9,15 @@ segment carries (re-synchronised if a segment is missing from the bag). The repl
 segments by t0: it assumes the clock did not jump back during the recording. A left wing's
 clouds and wrench are compared with the mirror image (``Recording.side``); a recorded
 ``wing/hinge_wrench`` with ``core.hinge.HingeLoads`` of the replayed state.
+
+A joint-state-driven run (wing_node ``input: joint_states``: the bag has joint_states and wing
+outputs but no ``servo/segment``, ``joint_state_driven``) is replayed from the recorded
+joint_states through ``core.measured.JointStateFollower`` (``replay_joint_states``), the wing
+node's own rules (Hermite γ, modes exact per interval, at rest at the first sample, a gap of more
+than ``max_sample_gap_s`` — 0.1 s as the node's default — restarting them): it equals the node's
+run when the bag holds the node's first sample (the recorder started first) or the wing was at
+rest before the recording. Only stamps the recorded samples cover are compared (``n_uncovered``
+the others); nothing is "evaluated before its segment" in this mode.
 """
 from __future__ import annotations
 
@@ -21,9 +30,10 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.hinge import COMPONENTS, HingeLoads
 from ..core.kinematics import deformed_wing, wrench_mirror
+from ..core.measured import MAX_SAMPLE_GAP_NS, JointStateFollower
 from ..core.response import ROW_GAMMA, ROW_GAMMA_DDOT, ROW_GAMMA_DOT
 from ..core.timeline import NS, SegmentFollower, State
-from ..interfaces.topics import SEGMENT
+from ..interfaces.topics import JOINT_STATES, SEGMENT
 from .bag import Recording
 
 
@@ -40,11 +50,56 @@ def replay_timeline(segments: Sequence, model) -> SegmentFollower:
     """The segments chained as wing_node chains them (module docstring): ``SegmentFollower``; ``.timeline`` is the
     result, ``.resynchronised`` counts the segments whose servo state did not follow on."""
     if not segments:
-        raise InputError("bag", f"no {SEGMENT} messages: nothing to re-evaluate (record {SEGMENT} from the start)")
+        raise InputError("bag", f"no {SEGMENT} messages: nothing to re-evaluate (record {SEGMENT} from the start, or "
+                                f"{JOINT_STATES} with a joint-state-driven wing)")
     follower = SegmentFollower.from_model(model)
     for seg in segments:
         follower.follow(seg)
     return follower
+
+
+def joint_state_driven(rec: Recording) -> bool:
+    """A run of wing_node with ``input: joint_states``: wing outputs and joint_states recorded, no
+    ``servo/segment``."""
+    return not rec.segments and rec.joint_t_ns.size >= 2 and bool(rec.points_t_ns.size or rec.modal_t_ns.size)
+
+
+@dataclass
+class JointStateReplay:
+    """A joint-state-driven run replayed: the follower and the samples it rejected."""
+
+    follower: JointStateFollower
+    rejected: int = 0
+
+
+def replay_joint_states(rec: Recording, model, max_sample_gap_ns: int = MAX_SAMPLE_GAP_NS) -> JointStateReplay:
+    """The recorded joint_states through a JointStateFollower as wing_node follows them (every
+    interval kept; a sample it rejects — duplicate, older, non-finite — counted)."""
+    n = int(rec.joint_t_ns.size)
+    if n < 2:
+        raise InputError("bag", f"fewer than two {JOINT_STATES} samples: nothing to re-evaluate")
+    r = JointStateReplay(JointStateFollower.from_model(model, max_sample_gap_ns=max_sample_gap_ns, max_intervals=n))
+    for t, g, gd in zip(rec.joint_t_ns, rec.gamma, rec.gamma_dot):
+        try:
+            r.follower.add(int(t), float(g), None if math.isnan(gd) else float(gd))
+        except InputError:
+            r.rejected += 1
+    return r
+
+
+def _covered(rec: Recording, f: JointStateFollower) -> Tuple[Recording, int]:
+    """``rec`` with only the wing outputs whose stamps ``f`` covers, and how many were left out."""
+    out, dropped = {}, 0
+    for t_name, arrays in (("points_t_ns", ("points",)), ("modal_t_ns", ("eta", "eta_dot")),
+                           ("wrench_t_ns", ("wrench",))):
+        t = getattr(rec, t_name)
+        keep = np.array([f.covers(int(v)) for v in t], bool)
+        dropped += int(np.sum(~keep))
+        out[t_name] = t[keep]
+        for a in arrays:
+            v = getattr(rec, a)
+            out[a] = v[keep] if v.shape[:1] == t.shape else v
+    return replace(rec, **out), dropped
 
 
 def check_model(rec: Recording, model) -> None:
@@ -102,6 +157,11 @@ class Reevaluation:
     wrench_settled: float = math.nan        # N or N·m: over all six components, without the extrapolated
     n_wrench: int = 0
     n_extrapolated_wrench: int = 0
+    input: str = "segments"          # or "joint_states": replayed from the recorded joint_states
+    n_samples: int = 0               # joint_states samples replayed
+    n_samples_rejected: int = 0      # of them rejected (duplicate, older or non-finite)
+    n_restarts: int = 0              # modes restarted at rest (a gap in the samples)
+    n_uncovered: int = 0             # wing messages stamped outside the recorded samples' span
 
 
 def extrapolated_state(timeline, t_ns: np.ndarray) -> State:
@@ -140,13 +200,27 @@ def _largest(d: np.ndarray, keep: np.ndarray) -> float:
     return float(np.max(d[keep])) if np.any(keep) else math.nan
 
 
-def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None) -> Reevaluation:
+def replay(rec: Recording, model):
+    """The bag's replay: ``replay_joint_states`` for a joint-state-driven run, else
+    ``replay_timeline`` of its segments."""
+    return replay_joint_states(rec, model) if joint_state_driven(rec) else replay_timeline(unique_segments(rec), model)
+
+
+def reevaluate(rec: Recording, model, follower: Optional[object] = None) -> Reevaluation:
     """Compare the recorded joint_states, wing/modal_state and wing/points with the closed form of
-    the replayed segments (``follower``, else ``replay_timeline`` of the bag's) at their stamps."""
-    follower = replay_timeline(unique_segments(rec), model) if follower is None else follower
-    tl = follower.timeline
-    out = Reevaluation(resynchronised=follower.resynchronised)
-    if rec.joint_t_ns.size:
+    the replay (``follower``, else ``replay(rec, model)``) at their stamps: a SegmentFollower's
+    timeline, or a JointStateReplay (joint-state-driven run) at the stamps it covers."""
+    follower = replay(rec, model) if follower is None else follower
+    measured = isinstance(follower, JointStateReplay)
+    if measured:
+        tl = follower.follower
+        rec, uncovered = _covered(rec, tl)
+        out = Reevaluation(input="joint_states", n_samples=int(rec.joint_t_ns.size),
+                           n_samples_rejected=follower.rejected, n_restarts=tl.restarts, n_uncovered=uncovered)
+    else:
+        tl = follower.timeline
+        out = Reevaluation(resynchronised=follower.resynchronised)
+    if rec.joint_t_ns.size and not measured:   # (a joint-state replay interpolates the samples themselves)
         st = tl.state(rec.joint_t_ns)
         out.gamma = float(np.max(np.abs(st.gamma - rec.gamma)))
         out.gamma_dot = float(np.nanmax(np.abs(st.gamma_dot - rec.gamma_dot)))
@@ -156,7 +230,7 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         scale = max(float(np.max(np.abs(rec.eta))), 1e-300)
         off = d > ETA_TOL * scale
         extrap = np.zeros_like(off)
-        if np.any(off):
+        if np.any(off) and not measured:
             se = extrapolated_state(tl, rec.modal_t_ns[off])
             de = np.abs(se.eta.T - rec.eta[off]).max(axis=1)
             extrap[off] = de <= ETA_TOL * scale          # NaN (no earlier segment) compares False
@@ -171,7 +245,7 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         dw = np.abs(w - rec.points[:, :, 3]).max(axis=1)
         off = (dx > POINT_TOL) | (dw > W_TOL)
         extrap = np.zeros_like(off)
-        if np.any(off):
+        if np.any(off) and not measured:
             se = extrapolated_state(tl, rec.points_t_ns[off])
             ok = ~np.isnan(se.gamma)
             xe, we = closed_form_points(model, replace(se, gamma=np.nan_to_num(se.gamma), eta=np.nan_to_num(se.eta)),
@@ -190,7 +264,7 @@ def reevaluate(rec: Recording, model, follower: Optional[SegmentFollower] = None
         scale = max(float(np.max(np.abs(rec.wrench))), 1e-300)
         off = d.max(axis=1) > WRENCH_TOL * scale
         extrap = np.zeros_like(off)
-        if np.any(off):
+        if np.any(off) and not measured:
             se = extrapolated_state(tl, rec.wrench_t_ns[off])
             fill = replace(se, **{k: np.nan_to_num(getattr(se, k)) for k in
                                   ("gamma", "gamma_dot", "gamma_ddot", "eta", "eta_dot")})

@@ -11,6 +11,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from ..core.errors import InputError
 from ..core.hinge import HingeLoads, HingeNumbers, hinge_numbers
 from ..core.resources import writable_dir
 from ..core.timeline import NS
@@ -19,7 +20,7 @@ from .bag import Recording, read_bag
 from .figures import animate, plot_first_cycle, plot_flap_angle, plot_node_histories
 from .hinge_figures import plot_hinge_moment
 from .key_numbers import HINGE_STEP_NS, KeyNumbers, hinge_series, key_numbers, sample_nodes, scenario_start_ns
-from .reevaluation import POINT_TOL, W_TOL, WRENCH_TOL, Reevaluation, check_model, reevaluate, replay_timeline, unique_segments
+from .reevaluation import POINT_TOL, W_TOL, WRENCH_TOL, JointStateReplay, Reevaluation, check_model, reevaluate, replay, unique_segments
 
 
 @dataclass
@@ -43,18 +44,26 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     out = writable_dir(out_dir)
     check_model(rec, model)
     segments = unique_segments(rec)
-    follower = replay_timeline(segments, model)
+    follower = replay(rec, model)           # the segments, or the recorded joint_states (input: joint_states)
     reev = reevaluate(rec, model, follower)
     nodes = sample_nodes(model)
-    t_ref = scenario_start_ns(segments)
+    t_end = max([int(a[-1]) for a in (rec.joint_t_ns, rec.points_t_ns, rec.modal_t_ns) if a.size], default=0)
+    if isinstance(follower, JointStateReplay):
+        timeline = follower.follower
+        t_ref, t_end = timeline.start_ns, min(t_end, timeline.end_ns)     # times from the first sample
+    else:
+        timeline, t_ref = follower.timeline, scenario_start_ns(segments)
     files = [plot_flap_angle(rec, segments, t_ref, out / "demo_flap_angle.png")]
     hinge, span = None, math.nan
-    t_end = max([int(a[-1]) for a in (rec.joint_t_ns, rec.points_t_ns, rec.modal_t_ns) if a.size], default=0)
     if "torque_x" in HingeLoads.from_model(model).available and t_end > t_ref + HINGE_STEP_NS:
-        hs = hinge_series(follower.timeline, model, t_ref, t_end)
-        hinge, span = hinge_numbers(hs.t, hs.gamma_dot, hs.hinge_moment, hs.rigid_moment), float(hs.t[-1])
-        files.append(plot_hinge_moment(hs.t, hs.hinge_moment, hs.rigid_moment, out / "hinge_moment.png",
-                                       gamma_dot=hs.gamma_dot))
+        try:
+            hs = hinge_series(timeline, model, t_ref, t_end)
+        except InputError:      # joint states with a gap: the state across it is unknown
+            hs = None
+        if hs is not None:
+            hinge, span = hinge_numbers(hs.t, hs.gamma_dot, hs.hinge_moment, hs.rigid_moment), float(hs.t[-1])
+            files.append(plot_hinge_moment(hs.t, hs.hinge_moment, hs.rigid_moment, out / "hinge_moment.png",
+                                           gamma_dot=hs.gamma_dot))
     key = None
     if rec.points_t_ns.size:
         key = key_numbers(rec.points_t_ns, rec.points[:, :, 3].astype(np.float64), nodes, t_ref)
@@ -83,13 +92,14 @@ def _mm(v: float) -> str:
 def render_report(a: Analysis, model, model_label: str = "") -> str:
     """report.md: message counts and rates, the servo segments, key numbers, re-evaluation."""
     rec, k, r = a.recording, a.key, a.reevaluation
-    t_ref = scenario_start_ns(a.segments)
+    measured = r.input == "joint_states"
+    t_ref = int(rec.joint_t_ns[0]) if measured else scenario_start_ns(a.segments)
     title = rec.path.name + (f" {rec.namespace}" if rec.namespace not in (None, "/") else "")
     lines = [f"# efw_ros run: {title}", "",
              f"Bag `{rec.path}` ({rec.storage}), {(rec.bag_end_ns - rec.bag_start_ns) * NS:.2f} s recorded. "
              f"Modal model: {model_label or model.source}, {model.n_modes} modes, {model.n_nodes} nodes "
-             f"(f1 = {model.frequencies_hz[0]:.3f} Hz), the {rec.side} wing. Times are from the first command "
-             "(t = 0).", "",
+             f"(f1 = {model.frequencies_hz[0]:.3f} Hz), the {rec.side} wing. Times are from the first "
+             f"{'joint_states sample' if measured else 'command'} (t = 0).", "",
              "## Messages", "", "| topic | messages | rate from the stamps [Hz] |", "|---|---:|---:|"]
     stamps = {rec.topic_names.get(JOINT_STATES): rec.joint_t_ns, rec.topic_names.get(POINTS): rec.points_t_ns,
               rec.topic_names.get(MODAL_STATE): rec.modal_t_ns, rec.topic_names.get(HINGE_WRENCH): rec.wrench_t_ns}
@@ -99,7 +109,15 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
         t = stamps.get(topic)
         rate = f"{(t.size - 1) / ((t[-1] - t[0]) * NS):.1f}" if t is not None and t.size > 2 else ""
         lines.append(f"| `{topic}` | {n} | {rate} |")
-    lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
+    if measured:
+        lines += ["", "## Input: measured joint_states", "",
+                  f"A joint-state-driven wing (wing_node `input: joint_states`: no `servo/segment` in the bag), replayed "
+                  f"from the {r.n_samples} recorded samples through `JointStateFollower` (Hermite γ, every mode exact "
+                  f"per interval, at rest at the first sample; docs/nodes.md \"The two inputs\"): "
+                  f"{r.n_samples_rejected} sample(s) rejected, {r.n_restarts} restart(s) at rest after a gap, "
+                  f"{r.n_uncovered} wing message(s) stamped outside the samples' span (not compared)."]
+    else:
+        lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
     for seg in a.segments:
         c = seg.command
         what = (f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
@@ -131,16 +149,19 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
                                       ("peak \\|M_h γ̇\\| [W]", h.peak_power, h.rigid_peak_power)):
             ratio = f"{elastic / rigid:.3f}" if rigid > 0 else ""
             lines.append(f"| {label} | {elastic:.4f} | {rigid:.4f} | {ratio} |")
+    source = ("the modes replayed from the recorded `joint_states`" if measured else
+              f"timeline replayed from the recorded `servo/segment` messages; {r.resynchronised} re-synchronised")
     lines += ["", "## Re-evaluation: recorded vs closed form at the recorded stamps", "",
-              "Largest |recorded − closed form| (timeline replayed from the recorded `servo/segment`"
-              f" messages; {r.resynchronised} re-synchronised):", "",
-              f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s",
+              f"Largest |recorded − closed form| ({source}):", "",
+              *([] if measured else [f"- γ (joint_states): {r.gamma:.3e} rad; γ̇: {r.gamma_dot:.3e} rad/s"]),
               f"- η (wing/modal_state): {r.eta:.3e} ({r.eta_rel:.2e} of max |η|)",
               f"- wing/points x, y, z: {r.points_xyz:.3e} m; w: {r.points_w:.3e} m (float32 fields)",
-              f"- {r.n_extrapolated} cloud(s) and {r.n_extrapolated_eta} modal state(s) were evaluated by the wing "
-              f"node before a new segment had reached it: they equal the previous segment's closed form "
-              f"continued (to {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w). Without them: x, y, z {r.points_xyz_settled:.3e} m, "
-              f"w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|",
+              (f"- tolerances: {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w (float32); the wing publishes only "
+               "stamps its samples cover, so none is evaluated ahead of its input" if measured else
+               f"- {r.n_extrapolated} cloud(s) and {r.n_extrapolated_eta} modal state(s) were evaluated by the wing "
+               f"node before a new segment had reached it: they equal the previous segment's closed form "
+               f"continued (to {POINT_TOL:g} m in x, y, z and {W_TOL:g} m in w). Without them: x, y, z "
+               f"{r.points_xyz_settled:.3e} m, w {r.points_w_settled:.3e} m, η {r.eta_rel_settled:.2e} of max |η|"),
               *([f"- {HINGE_WRENCH} ({r.n_wrench} messages): M_x {r.hinge_moment:.3e} N·m; without the "
                  f"{r.n_extrapolated_wrench} evaluated before their segment: M_x {r.hinge_moment_settled:.3e} N·m, "
                  f"all six components {r.wrench_settled:.3e} (tolerance {WRENCH_TOL:g} of the largest)"]

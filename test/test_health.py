@@ -24,6 +24,9 @@ def test_thresholds_are_the_documented_ones():
     ({"late": 11}, WARN, "11 of 100 samples"),
     ({"resynchronised": 1}, WARN, "1 segment(s) missed"),
     ({"unpublished": 1}, ERROR, "1 sample(s) not published"),
+    ({"rejected": 3}, WARN, "3 joint_states sample(s) rejected"),
+    ({"restarts": 1}, WARN, "modes restarted at rest 1 time(s)"),
+    ({"started": False, "waiting": "joint_states samples"}, WARN, "waiting for joint_states samples"),
     ({"unpublished": 2, "centrifugal": 0.2}, ERROR, "2 sample(s) not published (older than the kept history); gamma"),
 ])
 def test_wing_level(change, level, text):
@@ -77,6 +80,26 @@ def test_wing_health_late_counts_from_when_a_sample_was_due():
         h.sample(lag_ns=lag, gamma_dot=0.0, peak_abs_w=0.0)
     v = dict(h.report().values)
     assert v["samples late (last period)"] == "2" and v["publication lag max [ms]"] == "30.000"
+
+
+def test_wing_health_of_joint_state_input_counts_samples_rejections_restarts():
+    h = WingHealth(period_ns=10_000_000, omega_1=10.0, span=0.5, input="joint_states")
+    r = h.report()
+    assert r.level == WARN and r.message.startswith("waiting for joint_states samples")
+    for _ in range(5):
+        h.sample_taken()
+    h.rejected_sample()
+    h.rejected_sample()
+    h.restarted()
+    r = h.report()
+    v = dict(r.values)
+    assert r.level == WARN and "2 joint_states sample(s) rejected" in r.message and "restarted" in r.message
+    assert (v["joint_states samples taken"], v["joint_states samples rejected"], v["modes restarted at rest"]) == \
+        ("5", "2", "1")
+    assert "segments chained" not in v
+    r = h.report()                                                    # a quiet period: totals stay
+    assert r.level == OK and dict(r.values)["joint_states samples rejected (last period)"] == "0"
+    assert dict(r.values)["joint_states samples rejected"] == "2"
 
 
 def test_servo_health():

@@ -40,6 +40,8 @@ SEGMENT_QUEUE = 10_000  # keep-last depth of the segment subscription: 10 s of 1
 STARTUP_QUIET_NS = 50_000_000
 #: keep-last depth of the joint_states subscription (reliable): 1 s of 1 kHz samples can wait
 JOINT_STATE_QUEUE = 1000
+#: a joint_states stamp this far from the node clock is warned about (another time base)
+CLOCK_MISMATCH_NS = 1_000_000_000
 
 
 def require_input(name: str) -> str:
@@ -203,6 +205,12 @@ class JointStateSource:
         except InputError as exc:
             return self._reject(str(exc))
         self._health.sample_taken()
+        now = int(self._node.get_clock().now().nanoseconds)
+        if abs(now - t) > CLOCK_MISMATCH_NS:
+            self._log.warning(f"joint_states stamp {t} ns is {(t - now) * 1e-9:+.3g} s from the node clock: stamps are "
+                              "published on the node clock's grid once covered, so the samples must be stamped on "
+                              "its time base (one host, synchronised clocks, or use_sim_time with /clock)",
+                              throttle_duration_sec=5.0)
         if last is not None:
             per = 1 if gamma_dot is not None else 2        # without velocities an interval completes a sample later
             self._health.due_after_ns = max(self._delay, per * max(0, t - last))

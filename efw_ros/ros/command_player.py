@@ -2,8 +2,12 @@
 topics at the scenario's times on the node clock, then exits 0.
 
 A hold (amplitude 0) goes out as std_msgs/Float64 on ``flap_angle_cmd`` [rad]; a sine as
-std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd`` (the
-servo starts it at phase 0 on reception, so a scenario phase other than 0 is refused).
+std_msgs/Float64MultiArray [amplitude_rad, frequency_hz, offset_rad] on ``flap_sine_cmd``. The
+servo starts a sine at phase 0 from a hold and at the running phase while a sine runs
+(``servo.modulated_sine``), so a scenario sine must have that phase (0 after a hold; after a sine
+the running phase at its time, to 1e-9 rad) or it is refused. A trajectory step goes out as
+trajectory_msgs/JointTrajectory on ``joint_trajectory`` (joint ``joint_name``, header.stamp 0:
+the servo starts it at arrival, like the other commands).
 
 Parameters:
   scenario (string)             scenario YAML; default the installed config/scenario_paper.yaml
@@ -13,6 +17,7 @@ Parameters:
   min_subscribers (int)         matched subscriptions to wait for on each command topic, at least
   start_time (double)           node-clock time [s] of scenario t = 0; 0: when the subscribers
                                 are there
+  joint_name (string)           the servo's flap joint, named in the trajectories (default flap)
 
 Before the first command the player waits until, on every command topic the scenario uses, the
 graph shows a subscription of ``servo_node`` and the player's publisher has matched every
@@ -29,6 +34,7 @@ SIGINT or SIGTERM (once or several times, at any moment) stops the player within
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import List, Tuple
@@ -37,13 +43,18 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
 from ..core.errors import InputError
 from ..core.resources import installed_config
 from ..core.scenario import NS_PER_S, load_scenario, seconds_to_ns
-from ..interfaces.topics import ANGLE_CMD, SINE_CMD
+from ..core.servo import FlapCommand, modulated_sine
+from ..core.trajectory import Trajectory
+from ..interfaces.topics import ANGLE_CMD, JOINT_TRAJECTORY, SINE_CMD
+from ..interfaces.wire import FLAP_JOINT
 from ..stopping import stop_requested
 from .graph import full_name, subscriptions_by
+from .messages import joint_trajectory
 from .parameters import declare
 from .qos import output_qos
 from .runner import run_node
@@ -54,17 +65,27 @@ ACK_TIMEOUT_S = 10.0  # longest wait for the subscribers' acknowledgements after
 
 def command_messages(scenario) -> List[Tuple[int, str, list]]:
     """[(t_ns, topic, values)] of a scenario's commands: values [angle] for ``flap_angle_cmd``,
-    [amplitude, frequency_hz, offset] for ``flap_sine_cmd``. Pure (no ROS)."""
+    [amplitude, frequency_hz, offset] for ``flap_sine_cmd``, the ``Trajectory`` for
+    ``joint_trajectory``. Pure (no ROS)."""
     out = []
+    running, running_ns = FlapCommand.hold(scenario.initial_angle), 0
     for i, (t_s, cmd) in enumerate(scenario.commands):
         t_ns = seconds_to_ns(f"commands[{i}].t", t_s)
+        if isinstance(cmd, Trajectory):
+            out.append((t_ns, JOINT_TRAJECTORY, cmd))
+            running, running_ns = FlapCommand.hold(0.0), t_ns    # a sine after it starts at phase 0
+            continue
         if cmd.is_constant:
             out.append((t_ns, ANGLE_CMD, [float(cmd.constant_value)]))
         else:
-            if cmd.phase != 0.0:
+            played = modulated_sine(running, t_ns - running_ns, cmd.amplitude, cmd.frequency_hz, cmd.offset)
+            phase = running.continued(t_ns - running_ns).phase if played is None else played.phase
+            if abs(math.remainder(cmd.phase - phase, 2 * math.pi)) > 1e-9:
                 raise InputError(f"commands[{i}].phase",
-                                 f"{SINE_CMD} carries no phase; the servo starts a sine at phase 0 (got {cmd.phase})")
+                                 f"{SINE_CMD} carries no phase; the servo would start this sine at phase {phase:.12g} "
+                                 f"rad (0 from a hold, the running phase after a sine), not {cmd.phase}")
             out.append((t_ns, SINE_CMD, [float(cmd.amplitude), float(cmd.frequency_hz), float(cmd.offset)]))
+        running, running_ns = cmd, t_ns
     return sorted(out, key=lambda m: m[0])
 
 
@@ -87,11 +108,14 @@ class CommandPlayer(Node):
         self.start_time = declare(self, "start_time", 0.0,
                                   "node-clock time [s] of scenario t = 0 (0: when subscribed)",
                                   low=0.0, high=1e10, read_only=True)
+        self.joint_name = declare(self, "joint_name", FLAP_JOINT, "the servo's flap joint (trajectories)",
+                                  read_only=True)
         self.scenario_path = path or str(installed_config("scenario_paper.yaml"))
         self.messages = command_messages(load_scenario(self.scenario_path))
         qos = self.qos = output_qos("reliable")
         self.pubs = {ANGLE_CMD: self.create_publisher(Float64, ANGLE_CMD, qos),
-                     SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos)}
+                     SINE_CMD: self.create_publisher(Float64MultiArray, SINE_CMD, qos),
+                     JOINT_TRAJECTORY: self.create_publisher(JointTrajectory, JOINT_TRAJECTORY, qos)}
         self._types = {ANGLE_CMD: Float64, SINE_CMD: Float64MultiArray}
 
     def now_ns(self) -> int:
@@ -137,10 +161,15 @@ class CommandPlayer(Node):
                 if left <= 0:
                     break
                 time.sleep(min(left * 1e-9, 0.05) if left > 2_000_000 else left * 1e-9)
-            msg = self._types[topic]()
-            msg.data = values[0] if topic == ANGLE_CMD else values
+            if topic == JOINT_TRAJECTORY:
+                msg = joint_trajectory(self.joint_name, values)
+                what = f"{len(values.positions)} points"
+            else:
+                msg = self._types[topic]()
+                msg.data = values[0] if topic == ANGLE_CMD else values
+                what = str(values)
             self.pubs[topic].publish(msg)
-            self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {values}")
+            self.get_logger().info(f"t = {t_ns * 1e-9:.3f} s: {topic} {what}")
         # every subscriber acknowledges every command (Fast DDS asks at its 3 s heartbeat period)
         t_done = time.monotonic()
         for topic, pub in self.pubs.items():

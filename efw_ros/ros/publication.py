@@ -5,9 +5,15 @@ from __future__ import annotations
 
 import math
 
-#: segments each node's Timeline keeps (servo_node and wing_node alike): late samples (0.25 s of
-#: SampleGrid catch-up) and a clock jump back are evaluated from them
+#: segments each node's Timeline keeps (servo_node and wing_node alike) of those started by the
+#: present: late samples (0.25 s of SampleGrid catch-up) and a clock jump back are evaluated from
+#: them. A trajectory's pieces scheduled ahead are kept besides (``Timeline._trim``; the wing
+#: knows the servo's present from each segment's issue time)
 HISTORY = 512
+#: segments servo_node schedules ahead at most (trajectory pieces not begun yet): a trajectory of
+#: the largest max_trajectory_points (1000) and a few more; this bounds what both nodes keep
+#: beyond HISTORY
+MAX_SCHEDULED = 1024
 
 class SampleGrid:
     """Publication times on a fixed grid t_k = anchor + k·period [integer ns of the node clock].
@@ -38,8 +44,9 @@ class SampleGrid:
         return list(range(first, newest + 1, p))
 
 
-def sample_grid(node, rate_hz: float, catch_up_s: float = 0.25) -> SampleGrid:
+def sample_grid(node, rate_hz: float, catch_up_s: float = 0.25, lead_ns: int = 0) -> SampleGrid:
     """A SampleGrid at ``rate_hz`` anchored just before now (the node's timer starts now), catching
-    up at most ``catch_up_s`` of missed samples."""
+    up at most ``catch_up_s`` of missed samples; ``lead_ns`` earlier for a node that evaluates a
+    sample ``lead_ns`` after its stamp (wing_node's ``publish_delay_ms``)."""
     now = int(node.get_clock().now().nanoseconds)
-    return SampleGrid(rate_hz, max(0, now - 50_000), max(1, int(math.ceil(catch_up_s * rate_hz))))
+    return SampleGrid(rate_hz, max(0, now - 50_000 - int(lead_ns)), max(1, int(math.ceil(catch_up_s * rate_hz))))

@@ -97,11 +97,11 @@ def test_servo_wing_and_recorder_on_three_hosts_record_the_one_host_run(tmp_path
     assert got == [v for _, _, v in played], got
     assert len(rec.angle_cmds) == 1 and len(rec.sine_cmds) == 1
     # every cloud equals the closed form of the chained segments at its stamp (float32)
-    n, stale = check_clouds(model, Clouds(rec), segs)
+    n = check_clouds(model, Clouds(rec), segs)
     assert n >= 100 and rec.points_t_ns[-1] > segs[-1].t0_ns + 300_000_000, (n, outputs["wing"])
     # the clouds crossed the wire: the wing host sent at least their payload over its veth
     assert traffic[1]["tx_bytes"] > n * CLOUD_BYTES, traffic
-    print(f"{n} clouds, {len(stale)} stale, {len(segs)} segments; wing host sent {traffic[1]['tx_bytes']} B "
+    print(f"{n} clouds, {len(segs)} segments; wing host sent {traffic[1]['tx_bytes']} B "
           f"in {traffic[1]['tx_packets']} packets")
 
 

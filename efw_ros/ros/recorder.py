@@ -132,7 +132,8 @@ def _efw_publishers() -> Dict[str, tuple]:
             T.POINTS: ("wing_node", [reliable, output_qos("sensor_data")]), T.MODAL_STATE: ("wing_node", [reliable]),
             T.HINGE_WRENCH: ("wing_node", [reliable]),
             T.MESH: ("wing_node", [mesh_qos("reliable"), mesh_qos("sensor_data")]),
-            T.ANGLE_CMD: ("command_player", [reliable]), T.SINE_CMD: ("command_player", [reliable])}
+            T.ANGLE_CMD: ("command_player", [reliable]), T.SINE_CMD: ("command_player", [reliable]),
+            T.JOINT_TRAJECTORY: ("command_player", [reliable])}
 
 
 def offered_qos(topic: str, publishers) -> List[Qos]:

@@ -18,10 +18,13 @@ The linear model's validity, over the last period (thresholds ``ValidityLimits``
   the quadratic moment terms ≈ 3 %, the same few percent as the centrifugal limit; the paper's
   scenario (12.5 %) passes.
 Operation:
-- wing: WARN while no segment has arrived (nothing is published), when a segment was missed
-  (re-synchronised) or lost before the node took it (counted from the publication sequence
-  numbers, ``ros.intake``) in the period, or when more than 10 % of the period's samples were published
-  at least one period after their stamp (the node does not keep its rate: the grid catches up);
+- wing: WARN while no segment (input joint_states: no sample) has arrived (nothing is
+  published), when a segment was missed (re-synchronised) or lost before the node took it
+  (counted from the publication sequence numbers, ``ros.intake``), joint_states samples were
+  rejected or the modes restarted at rest (a gap in the samples, a clock jump back) in the
+  period, or when more than 10 % of the period's samples were published at least one period
+  after they were due (their stamp plus ``due_after_ns``: wing_node's ``publish_delay_ms``, or
+  the sample interval with joint states) (the node does not keep its rate: the grid catches up);
   ERROR when samples could not be published at all (older than the kept history).
 - servo: WARN when a command was rejected in the period; ERROR when commands were lost
   (command-queue overflow or transport, counted from the publication sequence numbers by the
@@ -65,15 +68,22 @@ def _worst(problems: List[Tuple[int, str]]) -> Tuple[int, str]:
 
 
 def wing_level(*, started: bool, samples: int, late: int, unpublished: int, resynchronised: int,
-               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS,
-               lost: int = 0) -> Tuple[int, str]:
+               centrifugal: float, deflection: float, limits: ValidityLimits = LIMITS, rejected: int = 0,
+               restarts: int = 0, waiting: str = "the servo's segments", lost: int = 0) -> Tuple[int, str]:
     """(level, message) of a wing over one period: ``samples`` published, ``late`` of them at
-    least a period after their stamp, ``unpublished`` not published, ``resynchronised`` segments
-    missed, ``lost`` segments lost before the node took them; ``centrifugal`` = peak γ̇²/ω₁²,
-    ``deflection`` = peak |w|/span."""
+    least a period after they were due, ``unpublished`` not published, ``resynchronised`` segments
+    missed, ``lost`` segments lost before the node took them, ``rejected`` joint-state samples
+    rejected, ``restarts`` of the modes at rest (a gap in the joint states, a clock jump back);
+    ``centrifugal`` = peak γ̇²/ω₁², ``deflection`` = peak |w|/span; ``waiting`` names the input in
+    the not-started message."""
     if not started:
-        return WARN, "waiting for the servo's segments: nothing published"
+        return WARN, f"waiting for {waiting}: nothing published"
     problems = []
+    if rejected:
+        problems.append((WARN, f"{rejected} joint_states sample(s) rejected"))
+    if restarts:
+        problems.append((WARN, f"modes restarted at rest {restarts} time(s) (a gap in the samples or a clock jump "
+                               "back)"))
     if unpublished:
         problems.append((ERROR, f"{unpublished} sample(s) not published (older than the kept history)"))
     if centrifugal > limits.centrifugal:
@@ -105,6 +115,8 @@ def servo_level(*, rejected: int, overflows: int, unpublished: int) -> Tuple[int
 def command_text(command) -> str:
     """A FlapCommand in words, SI units: 'hold 0.1 rad' or 'sine 0.3 rad at 2 Hz, offset 0 rad,
     phase 0 rad'."""
+    if command.coefficients:
+        return f"polynomial of degree {command.degree} from {command.offset:.6g} rad"
     if command.is_constant:
         return f"hold {command.constant_value:.6g} rad"
     return (f"sine {command.amplitude:.6g} rad at {command.frequency_hz:.6g} Hz, offset {command.offset:.6g} rad, "
@@ -116,12 +128,20 @@ def _ms(ns: float) -> str:
 
 
 class WingHealth:
-    """wing_node's counts: ``sample`` per published sample, ``unpublished`` per sample that could
-    not be, ``segment`` per chained segment, ``lost(n)`` per batch of segments lost before the
-    node took them; ``report()`` closes the period."""
+    """wing_node's counts: ``sample`` per published sample (its lag from the stamp), ``unpublished``
+    per sample that could not be, ``segment`` per chained segment, ``lost(n)`` per batch of
+    segments lost before the node took them; ``report()`` closes the period.
+    A sample is late when published at least a period after it was due, ``due_after_ns`` after its
+    stamp. ``input`` 'joint_states': ``sample_taken`` per accepted measured sample,
+    ``rejected_sample`` per rejected one, ``restarted`` per restart of the modes at rest, all
+    reported."""
 
-    def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS):
+    def __init__(self, period_ns: int, omega_1: float, span: float, limits: ValidityLimits = LIMITS,
+                 due_after_ns: int = 0, input: str = "segments"):
         self.period_ns = int(period_ns)
+        self.due_after_ns = int(due_after_ns)
+        self.joint_states = input == "joint_states"
+        self.total_taken = self.total_rejected = self.total_restarts = 0
         self.omega_1_sq = float(omega_1) ** 2
         self.span = float(span)
         self.limits = limits
@@ -132,6 +152,7 @@ class WingHealth:
 
     def _reset(self):
         self.samples = self.late = self.unpublished_samples = self.resynchronised = self.lost_segments = 0
+        self.rejected = self.restarts = 0
         self.lag_sum_ns = self.max_lag_ns = 0
         self.peak_gamma_dot_sq = self.peak_abs_w = 0.0
 
@@ -140,7 +161,7 @@ class WingHealth:
         self.lag_sum_ns += lag_ns
         if lag_ns > self.max_lag_ns:
             self.max_lag_ns = lag_ns
-        if lag_ns >= self.period_ns:
+        if lag_ns >= self.period_ns + self.due_after_ns:
             self.late += 1
         g2 = gamma_dot * gamma_dot
         if g2 > self.peak_gamma_dot_sq:
@@ -155,6 +176,18 @@ class WingHealth:
         self.lost_segments += n
         self.total_lost += n
 
+    def sample_taken(self) -> None:
+        self.started = True
+        self.total_taken += 1
+
+    def rejected_sample(self) -> None:
+        self.rejected += 1
+        self.total_rejected += 1
+
+    def restarted(self) -> None:
+        self.restarts += 1
+        self.total_restarts += 1
+
     def segment(self, resynchronised: bool) -> None:
         self.started = True
         self.total_segments += 1
@@ -168,15 +201,24 @@ class WingHealth:
         level, message = wing_level(started=self.started, samples=self.samples, late=self.late,
                                     unpublished=self.unpublished_samples, resynchronised=self.resynchronised,
                                     centrifugal=centrifugal, deflection=deflection, limits=self.limits,
+                                    rejected=self.rejected, restarts=self.restarts,
+                                    waiting="joint_states samples" if self.joint_states else "the servo's segments",
                                     lost=self.lost_segments)
         self.total_samples += self.samples
         self.total_unpublished += self.unpublished_samples
         mean = self.lag_sum_ns / self.samples if self.samples else 0.0
         lim = self.limits
+        if self.joint_states:
+            inputs = (("joint_states samples taken", str(self.total_taken)),
+                      ("joint_states samples rejected", str(self.total_rejected)),
+                      ("joint_states samples rejected (last period)", str(self.rejected)),
+                      ("modes restarted at rest", str(self.total_restarts)))
+        else:
+            inputs = (("segments chained", str(self.total_segments)),
+                      ("segments re-synchronised", str(self.total_resynchronised)),
+                      ("segments lost", str(self.total_lost)))
         values = (
-            ("segments chained", str(self.total_segments)),
-            ("segments re-synchronised", str(self.total_resynchronised)),
-            ("segments lost", str(self.total_lost)),
+            *inputs,
             ("samples published (last period)", str(self.samples)),
             ("samples late (last period)", str(self.late)),
             ("samples not published (last period)", str(self.unpublished_samples)),

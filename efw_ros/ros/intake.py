@@ -15,7 +15,7 @@ reader acknowledged, a best-effort transport) and hands the node the batch and t
 """
 from __future__ import annotations
 
-from typing import Callable, Iterator, List, Optional
+from typing import Callable, Iterator, List, Optional, Tuple
 
 #: publishers whose sequence numbers ``SequenceGaps`` follows at once (the least recently seen
 #: is forgotten beyond that: a restarted publisher starts a new count)
@@ -88,15 +88,24 @@ class Intake:
     def lost(self) -> int:
         return self.gaps.lost
 
-    def _callback(self, msg, info):
+    def take(self, msg=None, info=None) -> Tuple[list, int]:
+        """(messages, lost): ``msg`` (delivered with ``info``) if given and the messages waiting
+        behind it, at most ``max_batch``, oldest first, and the number lost before them. Every
+        message goes through here (the callback, and a node's own take between callbacks), so
+        the sequence numbers see them all."""
         see = self.gaps.see
-        lost = see(info)
-        batch = [msg]
+        batch, lost = [], 0
+        if msg is not None:
+            batch.append(msg)
+            lost = see(info)
         room = self.max_batch
-        if room is None or room > 1:
+        if room is None or len(batch) < room:
             for m, i in take_pending(self.subscription, with_info=True):
                 lost += see(i)
                 batch.append(m)
                 if room is not None and len(batch) >= room:
                     break
-        self._on_messages(batch, lost)
+        return batch, lost
+
+    def _callback(self, msg, info):
+        self._on_messages(*self.take(msg, info))

@@ -20,7 +20,7 @@ from .bag import Recording, read_bag
 from .figures import animate, plot_first_cycle, plot_flap_angle, plot_node_histories
 from .hinge_figures import plot_hinge_moment
 from .key_numbers import HINGE_STEP_NS, KeyNumbers, hinge_series, key_numbers, sample_nodes, scenario_start_ns
-from .reevaluation import POINT_TOL, W_TOL, WRENCH_TOL, JointStateReplay, Reevaluation, check_model, reevaluate, replay, unique_segments
+from .reevaluation import POINT_TOL, W_TOL, WRENCH_TOL, JointStateReplay, Reevaluation, check_model, reevaluate, replay
 
 
 @dataclass
@@ -43,8 +43,10 @@ def analyze(bag, out_dir, model, *, gif: bool = True, model_label: str = "") -> 
     rec = bag if isinstance(bag, Recording) else read_bag(bag)
     out = writable_dir(out_dir)
     check_model(rec, model)
-    segments = unique_segments(rec)
     follower = replay(rec, model)           # the segments, or the recorded joint_states (input: joint_states)
+    # the segments in force (the chained history): a trajectory's pieces replaced by a later
+    # command (version 2 bags) are not among them
+    segments = [] if isinstance(follower, JointStateReplay) else follower.timeline.segments
     reev = reevaluate(rec, model, follower)
     nodes = sample_nodes(model)
     t_end = max([int(a[-1]) for a in (rec.joint_t_ns, rec.points_t_ns, rec.modal_t_ns) if a.size], default=0)
@@ -120,7 +122,9 @@ def render_report(a: Analysis, model, model_label: str = "") -> str:
         lines += ["", "## Servo segments", "", "| t0 [s] | command | γ0 [deg] | γ̇0 [deg/s] |", "|---:|---|---:|---:|"]
     for seg in a.segments:
         c = seg.command
-        what = (f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
+        what = (f"polynomial of degree {c.degree} from {math.degrees(c.offset):.3f}° (trajectory piece)"
+                if c.coefficients else
+                f"hold {math.degrees(c.constant_value):.3f}°" if c.is_constant else
                 f"sine {math.degrees(c.amplitude):.3f}° at {c.frequency_hz:g} Hz, offset "
                 f"{math.degrees(c.offset):.3f}°, phase {c.phase:.4f} rad")
         lines.append(f"| {(seg.t0_ns - t_ref) * NS:.4f} | {what} (ζ_c {seg.servo.zeta_c:g}, ω_c {seg.servo.omega_c:g} rad/s)"

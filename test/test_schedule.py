@@ -1,0 +1,210 @@
+"""Scheduled segments (``Timeline.schedule`` / ``replace`` / ``change_servo``) and the follower's
+truncation when a command replaces them (``SegmentFollower``: REPLACED, exact): the follower fed
+the servo's published segments, replacement included, equals a timeline chained directly from
+the surviving commands (to rounding); bad pieces change nothing."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.interpolate import BPoly
+
+from efw_ros.core.errors import InputError
+from efw_ros.core.servo import FlapCommand, Servo
+from efw_ros.core.timeline import REPLACED, TRUNCATED, SegmentFollower, Timeline
+from efw_ros.core.trajectory import schedule_trajectory, trajectory_pieces, trajectory_start
+from efw_ros.interfaces.wire import ServoSegment
+
+F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33])
+GIM = np.array([0.1837, -0.0334, -0.0178, 0.0092, 0.0064])
+OMEGA = 2 * math.pi * F_HZ
+SERVO = Servo(0.5, 6.0)
+E = np.zeros(0)
+MS = 1_000_000
+
+
+def pieces():
+    t = np.arange(1, 11) * 0.05
+    return trajectory_pieces(t, 0.3 * np.sin(2 * np.pi * 2 * t), 0.3 * 4 * np.pi * np.cos(2 * np.pi * 2 * t),
+                             current_angle=0.0, current_rate=0.0)
+
+
+def published(segs, issued_ns):
+    return [ServoSegment(s.t0_ns, s.command, s.servo, s.gamma0, s.gamma_dot0, issued_ns=issued_ns) for s in segs]
+
+
+@pytest.mark.parametrize("t_b", [137 * MS, 150 * MS, 1000 * MS], ids=["mid-piece", "at a piece start", "after the end"])
+def test_a_command_replacing_scheduled_pieces_is_followed_exactly(t_b):
+    servo = Timeline(SERVO, E, E, E)
+    first = servo.segments
+    a = servo.schedule(100 * MS, pieces())
+    assert [s.t0_ns for s in a][:3] == [100 * MS, 150 * MS, 200 * MS] and len(a) == 11
+    assert servo.scheduled_after(120 * MS) == 10
+    b = servo.replace(t_b, FlapCommand.hold(0.1))
+    survivors = [s for s in a if s.t0_ns < t_b]
+    assert servo.segments == first + survivors + [b]
+    fol = SegmentFollower(OMEGA, 0.07, GIM)
+    events = [fol.follow(s) for s in published(first, 0) + published(a, 100 * MS) + published([b], t_b)]
+    assert events[-1] == ((REPLACED,) if t_b < a[-1].t0_ns else ())
+    assert fol.resynchronised == 0
+    ref = Timeline(SERVO, OMEGA, 0.07, GIM)
+    for s in survivors + [b]:
+        ref.command(s.t0_ns, s.command)
+    t = np.arange(0, 1500 * MS, MS, dtype=np.int64)
+    got, want = fol.timeline.state(t), ref.state(t)
+    # to rounding (the follower takes γ0, γ̇0 from the servo's own servo-only segments)
+    np.testing.assert_allclose(got.gamma, want.gamma, rtol=0, atol=1e-15)
+    peak = np.abs(want.eta).max(axis=1, keepdims=True)
+    assert np.all(np.abs(got.eta - want.eta) <= 1e-12 * peak)
+
+
+def test_a_segment_issued_earlier_is_a_clock_jump_not_a_replacement():
+    servo = Timeline(SERVO, E, E, E)
+    a = servo.schedule(100 * MS, pieces())
+    fol = SegmentFollower(OMEGA, 0.07, GIM)
+    for s in published(servo.segments[:1], 0) + published(a, 100 * MS):
+        fol.follow(s)
+    assert fol.follow(published([a[2]], 50 * MS)[0]) == (TRUNCATED,)
+    assert [s.t0_ns for s in fol.timeline.segments][-1] == a[2].t0_ns
+
+
+def test_bad_pieces_leave_the_timeline_unchanged():
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM)
+    tl.schedule(100 * MS, pieces())
+    before = tl.segments
+    for bad in ([], [(5, FlapCommand.hold(0.0))], [(0, FlapCommand.hold(0.0)), (0, FlapCommand.hold(0.1))],
+                [(0, FlapCommand.hold(0.0)), (10, "hold")], [(0, FlapCommand.hold(0.0)), (1.5, FlapCommand.hold(0.1))]):
+        with pytest.raises(InputError):
+            tl.schedule(120 * MS, bad)
+        assert tl.segments == before
+    with pytest.raises(InputError):
+        tl.schedule(-1, [(0, FlapCommand.hold(0.0))])
+    assert tl.segments == before
+
+
+def test_change_servo_resolves_the_scheduled_pieces_with_the_new_servo():
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM)
+    a = tl.schedule(100 * MS, pieces())
+    new = Servo(0.9, 9.0)
+    segs = tl.change_servo(233 * MS, new)
+    assert [s.t0_ns for s in segs] == [233 * MS] + [s.t0_ns for s in a if s.t0_ns > 233 * MS]
+    assert all(s.servo == new for s in segs)
+    ref = Timeline(SERVO, OMEGA, 0.07, GIM)
+    for s in a:
+        if s.t0_ns <= 233 * MS:
+            ref.command(s.t0_ns, s.command)
+    ref.command(233 * MS, a[2].command.continued(233 * MS - a[2].t0_ns), new)
+    for s in a[3:]:
+        ref.command(s.t0_ns, s.command)
+    t = np.arange(0, 1000 * MS, MS, dtype=np.int64)
+    np.testing.assert_allclose(tl.state(t).gamma, ref.state(t).gamma, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tl.state(t).eta, ref.state(t).eta, rtol=0, atol=1e-15)
+
+
+def test_trajectory_start_rules():
+    assert trajectory_start(0, 5 * MS) == (5 * MS, False)          # stamp zero: at arrival
+    assert trajectory_start(9 * MS, 5 * MS) == (9 * MS, False)     # future: then
+    assert trajectory_start(5 * MS, 5 * MS) == (5 * MS, False)
+    assert trajectory_start(2 * MS, 5 * MS) == (5 * MS, True)      # past: at arrival, warn
+    assert trajectory_start(-1, 5 * MS) == (5 * MS, True)         # a negative stamp is a past one
+
+
+@pytest.mark.parametrize("servo,zeta", [(Servo(1.0, 6.0), 0.07), (Servo(0.5, float(OMEGA[0])), 0.07),
+                                        (Servo(1.0, float(OMEGA[1])), np.array([0.07, 1.0, 0.07, 0.07, 0.07]))],
+                         ids=["ζ_c = 1", "ω_c = ω_1", "ζ_c = 1, ω_c = ω_2, ζ_2 = 1 (fourfold pole)"])
+def test_degenerate_servos_follow_a_replaced_quintic_trajectory_exactly(servo, zeta):
+    """schedule_trajectory (what servo_node calls) on the modes: a quintic trajectory from a
+    running sine, replaced at 0.23 s by a second one; γ within 1e-9 rad and every η within 1e-8
+    of its peak of DOP853 (rtol 1e-12) driven by the same splines (scipy BPoly) knot to knot."""
+    tl = Timeline(servo, OMEGA, zeta, GIM, initial_command=FlapCommand.sine(0.1, 2.0))
+    w = 2 * np.pi * 3.0
+    t1 = np.arange(1, 9) * 0.05
+    p1, v1, a1 = 0.3 * np.sin(w * t1), 0.3 * w * np.cos(w * t1), -0.3 * w * w * np.sin(w * t1)
+    t2 = np.array([0.04, 0.1, 0.2])
+    p2, v2, a2 = np.array([0.1, -0.1, 0.05]), np.array([1.0, -0.5, 0.0]), np.array([0.0, 5.0, 0.0])
+    s1, s2 = 100 * MS, 230 * MS
+    schedule_trajectory(tl, s1, t1, p1, v1, a1, max_angle=1.0, max_scheduled=20)
+    schedule_trajectory(tl, s2, t2, p2, v2, a2, max_angle=1.0)
+    # the references: the sine's value, rate and acceleration at s1; spline 1's at s2
+    g1 = [0.1 * math.sin(2 * np.pi * 2.0 * 0.1), 0.1 * 4 * np.pi * math.cos(2 * np.pi * 2.0 * 0.1),
+          -0.1 * (4 * np.pi) ** 2 * math.sin(2 * np.pi * 2.0 * 0.1)]
+    k1 = np.concatenate([[0.0], t1])
+    b1 = BPoly.from_derivatives(k1, np.column_stack([np.concatenate([[g1[0]], p1]), np.concatenate([[g1[1]], v1]),
+                                                     np.concatenate([[g1[2]], a1])]))
+    d = 0.13
+    g2 = [float(b1(d)), float(b1.derivative()(d)), float(b1.derivative(2)(d))]
+    k2 = np.concatenate([[0.0], t2])
+    b2 = BPoly.from_derivatives(k2, np.column_stack([np.concatenate([[g2[0]], p2]), np.concatenate([[g2[1]], v2]),
+                                                     np.concatenate([[g2[2]], a2])]))
+
+    def gin(t):
+        if t < 0.1:
+            return 0.1 * math.sin(2 * np.pi * 2.0 * t)
+        if t < 0.23:
+            return float(b1(t - 0.1))
+        return float(b2(min(t - 0.23, k2[-1])))
+    n, zc, wc = OMEGA.size, servo.zeta_c, servo.omega_c
+    z = np.broadcast_to(np.asarray(zeta, float), (n,))
+
+    def rhs(t, x):
+        gdd = wc * wc * (gin(t) - x[0]) - 2 * zc * wc * x[1]
+        return np.concatenate([[x[1], gdd], x[2 + n:], -OMEGA ** 2 * x[2:2 + n] - 2 * z * OMEGA * x[2 + n:] + GIM * gdd])
+    scale = np.concatenate([[0.5, 5.0], 1e-3 / (1 + OMEGA / 20.0) ** 2, 1e-1 / (1 + OMEGA / 20.0)])
+    edges = np.unique(np.concatenate([[0.0], 0.1 + k1[0.1 + k1 < 0.23], 0.23 + k2, [0.6]]))
+    x = np.zeros(2 + 2 * n)
+    mine, refs = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        tt = np.linspace(a, b, 6)
+        sol = solve_ivp(lambda s_, y: rhs(s_, y * scale) / scale, (a, b), x / scale, method="DOP853", rtol=1e-12,
+                        atol=1e-14, t_eval=tt)
+        y = sol.y * scale[:, None]
+        x = y[:, -1]
+        refs.append(y[:, :-1])
+        st = tl.state(np.round(tt[:-1] * 1e9).astype(np.int64))
+        mine.append(np.vstack([st.gamma, st.gamma_dot, st.eta, st.eta_dot]))
+    mine, refs = np.hstack(mine), np.hstack(refs)
+    assert np.abs(mine[0] - refs[0]).max() <= 1e-9
+    peak = np.abs(refs[2:2 + n]).max(axis=1)
+    err = np.abs(mine[2:2 + n] - refs[2:2 + n]).max(axis=1)
+    assert np.all(err <= 1e-8 * peak), err / peak
+
+
+def test_schedule_trajectory_rejects_and_leaves_the_timeline_unchanged():
+    tl = Timeline(SERVO, OMEGA, 0.07, GIM)
+    schedule_trajectory(tl, 100 * MS, [0.1, 0.2], [0.1, 0.2])
+    before = tl.segments
+    for kw in (dict(time_from_start=[0.1, 0.1], positions=[0.1, 0.2]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, 2.0]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, math.nan]),
+               dict(time_from_start=[0.1, 0.2, 0.3], positions=[0.1, 0.2, 0.3], max_points=2),
+               dict(time_from_start=np.arange(1, 30) * 0.01, positions=np.zeros(29), max_scheduled=10)):
+        kw.setdefault("max_angle", 1.0)
+        with pytest.raises(InputError):
+            schedule_trajectory(tl, 120 * MS, **kw)
+        assert tl.segments == before
+
+
+def test_the_history_bound_never_drops_a_segment_still_to_come():
+    """max_segments bounds the segments started by the owner's present; a trajectory's pieces
+    scheduled after it are kept besides, on the servo's timeline and on a follower told the
+    present by the issue times; as they start, the oldest are dropped again."""
+    servo = Timeline(SERVO, E, E, E, max_segments=5)
+    for k in range(1, 11):
+        servo.command(k * MS, FlapCommand.hold(0.01 * k))
+    t = np.arange(1, 41) * 0.01
+    pieces_ = trajectory_pieces(t, 0.2 * np.sin(2 * np.pi * t), current_angle=0.1, current_rate=0.0)
+    new = servo.schedule(20 * MS, pieces_, now_ns=20 * MS)
+    assert len(new) == 41 and servo.segments[-41:] == new
+    assert len(servo.segments) == 5 + 40                  # 5 started by now (the new first piece too)
+    bounded, free = SegmentFollower(OMEGA, 0.07, GIM, max_segments=5), SegmentFollower(OMEGA, 0.07, GIM)
+    for s in published(servo.segments[:5], 10 * MS) + published(new[1:], 20 * MS):
+        bounded.follow(s)
+        free.follow(s)
+    assert len(bounded.timeline.segments) == 45
+    tt = np.arange(20 * MS, 500 * MS, MS, dtype=np.int64)
+    assert np.array_equal(bounded.timeline.state(tt).eta, free.timeline.state(tt).eta)
+    # a later hold, issued once the pieces have started, trims the history back to 5 started
+    bounded.follow(ServoSegment(450 * MS, FlapCommand.hold(0.0), SERVO, 0.0, 0.0, issued_ns=450 * MS))
+    assert len(bounded.timeline.segments) == 5
+    servo.replace(450 * MS, FlapCommand.hold(0.0))
+    assert len(servo.segments) == 5

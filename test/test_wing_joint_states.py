@@ -260,7 +260,10 @@ def test_sim_time_clock_jump_back_restarts_at_rest(model, cache_dir):
         time.sleep(0.2)
         out = wing.output()
         assert "clock jumped back" in out and "rejected" not in out, out
-        msgs = [m for m in modal.messages[k:] if stamp_ns(m.header.stamp) < t]
+        msgs = modal.messages[k:]
+        s = [stamp_ns(m.header.stamp) for m in msgs]
+        jump = next((j for j in range(1, len(s)) if s[j] < s[j - 1]), 0)    # a pre-jump message arriving late
+        msgs = [m for m in msgs[jump:] if stamp_ns(m.header.stamp) < t]
         tm = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=np.int64)
         assert len(tm) >= 20 and tm[0] >= t_back and np.all(np.diff(tm) == PERIOD)
         eta = np.array([list(m.position) for m in msgs]).T

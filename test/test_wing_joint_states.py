@@ -90,11 +90,13 @@ def test_servo_joint_states_drive_the_wing_like_the_segments(model, cache_dir):
         seg = [decode_segment(m) for m in segs.messages]
         assert len(seg) == 2
         t1 = seg[1].t0_ns
+        cloud_msgs = points.messages          # before the samples: each cloud's covering sample is then here
+        time.sleep(0.1)
         js = [(stamp_ns(m.header.stamp), m.position[0], m.velocity[0]) for m in joints.messages]
         tj = np.array([s[0] for s in js], dtype=np.int64)
         assert np.all(np.diff(tj) == 5_000_000)                       # 200 Hz, none lost
         # the wing's stamps: on its grid, never beyond the samples it had
-        clouds = [(stamp_ns(m.header.stamp), cloud_array(m)) for m in points.messages]
+        clouds = [(stamp_ns(m.header.stamp), cloud_array(m)) for m in cloud_msgs]
         tc = np.array([c[0] for c in clouds], dtype=np.int64)
         assert np.all(np.diff(tc) == PERIOD) and tc[-1] <= tj[-1]
         # 1. against the segment-driven closed form: w at every node within 2e-3 of the peak |w|

@@ -128,7 +128,7 @@ class WingNode(Node):
             waits_for = p["segment_topic"]
         else:
             self._source = JointStateSource(self, model, topics.JOINT_STATES, p["joint_name"], gap_ns, self._delay_ns,
-                                            self._health, on_samples=self._tick, check_clock=self._check_clock)
+                                            self._health, on_samples=self._on_samples, check_clock=self._check_clock)
             waits_for = f"{topics.JOINT_STATES} ({p['joint_name']!r}) covers a stamp"
         self.create_timer(1.0, self._publish_diagnostics)
         mesh = (f"wing/mesh every {mesh_every} samples (colours ±{color_range:.4g} m)" if elements is not None
@@ -147,6 +147,14 @@ class WingNode(Node):
             self._grid.restart(now)  # stamps from now on, each evaluated publish_delay_ms after it
             self._last_ns = now
         return now
+
+    def _on_samples(self):
+        """After a batch of joint_states samples: the tick, if a new stamp of the grid may be
+        covered now (most 1 kHz samples cover none of a 100 Hz grid: no tick for them)."""
+        end = self._source.follower.end_ns
+        last = self._grid.last_ns
+        if end is not None and (last is None or end >= last + self._grid.period_ns):
+            self._tick()
 
     def _tick(self):
         src = self._source

@@ -2,7 +2,8 @@
 they carry, and the decoders of received messages, are ``efw_ros.interfaces.wire``.
 
 - ``time_msg``: builtin_interfaces/Time of integer nanoseconds.
-- ``encode_segment``: the std_msgs/Float64MultiArray of a segment on ``servo/segment``.
+- ``encode_segment``: the std_msgs/Float64MultiArray of a segment on ``servo/segment``
+  (``segment_message`` of its values).
 - ``joint_state``: sensor_msgs/JointState with name, position, velocity, effort empty.
 - ``joint_trajectory``: trajectory_msgs/JointTrajectory of one joint's points (a ``Trajectory``).
 - ``point_cloud``: sensor_msgs/PointCloud2 of the deformed wing (x, y, z, w float32 per node);
@@ -45,11 +46,19 @@ def time_msg(t_ns: int):
 # -- servo segment -----------------------------------------------------------------------------
 def encode_segment(segment, issued_ns=None):
     """std_msgs/Float64MultiArray of a segment, version 2 (encoding: ``efw_ros.interfaces.wire``;
-    ``issued_ns``: the publishing clock's time, default the segment's own or its t0)."""
+    ``issued_ns``: the publishing clock's time, default the segment's own or its t0):
+    ``segment_message`` of its values."""
+    return segment_message(segment_values(segment, issued_ns))
+
+
+def segment_message(values):
+    """std_msgs/Float64MultiArray of a segment's ``SEGMENT_FIELDS`` values (``wire.segment_values``)."""
     n = len(SEGMENT_FIELDS)
     msg = Float64MultiArray(layout=MultiArrayLayout(
         dim=[MultiArrayDimension(label=SEGMENT_LABEL, size=n, stride=n)], data_offset=0))
-    msg.data = array.array("d", segment_values(segment, issued_ns))
+    msg.data = array.array("d", np.asarray(values, dtype=np.float64).tobytes())
+    if len(msg.data) != n:
+        raise InputError("segment", f"expected {n} values, got {len(msg.data)}")
     return msg
 
 

@@ -28,16 +28,22 @@ from ..core.timeline import TRUNCATED, Timeline
 from ..core.trajectory import MAX_POINTS, schedule_trajectory, trajectory_start
 from ..interfaces import topics
 from ..interfaces.health import ServoHealth, command_text
-from ..interfaces.wire import FLAP_JOINT, decode_joint_trajectory
-from .messages import diagnostic_array, encode_segment, joint_state
+from ..interfaces.wire import FLAP_JOINT, decode_joint_trajectory, segment_values
+from .intake import Intake
+from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, MAX_SCHEDULED, sample_grid
 from .qos import diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
+from .serialized import joint_state_template, segment_template
 
 NODE_NAME = "servo_node"
 _EMPTY = np.zeros(0)
 COMMAND_DEPTH = 1000  # keep-last depth of the command subscriptions: a burst of commands waits instead of being lost
+#: commands handled per callback at most: the joint_states timer runs between batches, however long
+#: the queue (an unbounded batch starved it for seconds under 1 kHz commands on a busy machine; 10
+#: cost throughput: a starved servo then woke its timer more often and lost commands)
+COMMAND_BATCH = 50
 
 
 class ServoNode(Node):
@@ -84,9 +90,18 @@ class ServoNode(Node):
 
         self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
         self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
-        self.create_subscription(Float64, topics.ANGLE_CMD, self._on_angle, COMMAND_DEPTH)
-        self.create_subscription(Float64MultiArray, topics.SINE_CMD, self._on_sine, COMMAND_DEPTH)
-        self.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory, COMMAND_DEPTH)
+        # pre-serialised messages (ros.serialized): per segment / sample only the values are written
+        self._segment_tpl = segment_template()
+        self._segment_data = self._segment_tpl.fields["data"]
+        self._joint_tpl = joint_state_template((self._joint_name,))
+        self._joint_pos, self._joint_vel = self._joint_tpl.fields["position"], self._joint_tpl.fields["velocity"]
+        # every waiting command in one callback (at most COMMAND_BATCH), the lost ones counted (ros.intake)
+        self._intakes = [Intake(self, msg_type, topic, COMMAND_DEPTH, self._commands(topic, handle),
+                                max_batch=COMMAND_BATCH)
+                         for msg_type, topic, handle in ((Float64, topics.ANGLE_CMD, self._on_angle),
+                                                         (Float64MultiArray, topics.SINE_CMD, self._on_sine),
+                                                         (JointTrajectory, topics.JOINT_TRAJECTORY,
+                                                          self._on_trajectory))]
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
@@ -142,8 +157,9 @@ class ServoNode(Node):
 
     def _publish_segment(self, seg, issued_ns: int):
         """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
-        a trajectory's later pieces)."""
-        self._segment_pub.publish(encode_segment(seg, issued_ns))
+        a trajectory's later pieces), from the pre-serialised template."""
+        self._segment_data[...] = segment_values(seg, issued_ns)
+        self._segment_pub.publish(self._segment_tpl.bytes())
         self.health.segments += 1
         self.health.command = command_text(seg.command)
 
@@ -160,9 +176,27 @@ class ServoNode(Node):
                 self.health.unpublished()
                 self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
-            self._joint_pub.publish(joint_state(t, (self._joint_name,), [float(st.gamma)], [float(st.gamma_dot)]))
+            tpl = self._joint_tpl
+            tpl.stamp(t)
+            self._joint_pos[0] = st.gamma
+            self._joint_vel[0] = st.gamma_dot
+            self._joint_pub.publish(tpl.bytes())
 
     # -- commands ------------------------------------------------------------------------------
+    def _commands(self, topic: str, handle):
+        """The ``Intake`` callback of ``topic``: report the commands lost before the batch, then
+        handle each command in order."""
+        def on_messages(msgs, lost):
+            if lost:
+                self.health.overflow(lost)
+                self.get_logger().warning(
+                    f"{topic}: {lost} command(s) lost before this node could take them "
+                    f"({self.health.overflows_total} so far; publication sequence numbers): the command queue "
+                    f"(keep last {COMMAND_DEPTH}) overflowed or the transport dropped them", throttle_duration_sec=1.0)
+            for m in msgs:
+                handle(m)
+        return on_messages
+
     def _reject(self, topic: str, reason: str):
         self.health.reject()
         self.get_logger().warning(f"{topic} rejected: {reason}; command unchanged")

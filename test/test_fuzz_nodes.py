@@ -21,7 +21,7 @@ from nodetools import RosHarness, reference_timeline, start_node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
-from test_wing_node import SEGMENT_QOS, STALE_NS
+from test_wing_node import LOADED_DELAY_MS, SEGMENT_QOS
 
 from efw_ros.core.errors import InputError
 from efw_ros.core.model_sources import wing_modal_model
@@ -100,7 +100,7 @@ def test_random_bad_messages_and_parameters_change_nothing(tmp_path):
     rng = np.random.default_rng(SEED)
     ros = RosHarness("fuzz_nodes_test")
     servo = start_node("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0})
-    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": str(tmp_path)})
+    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": str(tmp_path), "publish_delay_ms": LOADED_DELAY_MS})
     try:
         segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
         joints = ros.subscribe("joint_states", JointState, 5000, raw=True)
@@ -171,7 +171,7 @@ def test_random_bad_messages_and_parameters_change_nothing(tmp_path):
         model = wing_modal_model(cache_dir=str(tmp_path))
         wtl = reference_timeline(mine, model)
         ms = modal.decoded(JointState)
-        fresh = [m for m in ms if all(not (0 <= stamp_ns(m.header.stamp) - s.t0_ns < STALE_NS) for s in mine[1:])]
+        fresh = ms                      # every modal state (publish_delay_ms: none computed before its segment)
         tm = np.array([stamp_ns(m.header.stamp) for m in fresh], dtype=np.int64)
         eta = np.array([list(m.position) for m in fresh]).T
         assert np.isfinite(eta).all() and tm.size > 300

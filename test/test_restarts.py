@@ -18,12 +18,15 @@ from nodetools import RosHarness, reference_timeline, start_node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
-from test_wing_node import SEGMENT_QOS, STALE_NS, assert_f32_close, expected_cloud
+from test_wing_node import LOADED_DELAY_MS, SEGMENT_QOS, assert_f32_close, expected_cloud
 
 from efw_ros.core.model_sources import wing_modal_model
 from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
 SINE = [math.radians(30.0), 1.0]      # Table 3: 30°, 1 Hz
+#: a cloud computed before a segment arrived would match the history without it this soon after
+#: its start; with publish_delay_ms none may (the tests assert 0 such clouds)
+STALE_NS = 100_000_000
 GLIDE = math.radians(5.0)             # the glide hold at t = 4.2 s
 
 
@@ -73,7 +76,7 @@ def check_against(model, clouds, segs, t_from=0):
 def test_wing_killed_and_restarted_resynchronises_from_the_segment_history(model, cache_dir):
     ros = RosHarness("restart_wing_test")
     servo = start_node("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0})
-    common = {"cache_dir": cache_dir, "segment_topic": "/servo/segment"}
+    common = {"cache_dir": cache_dir, "segment_topic": "/servo/segment", "publish_delay_ms": LOADED_DELAY_MS}
     steady = start_node("efw_ros.ros.wing_node", common, remap={"__ns": "/steady"})
     victim = start_node("efw_ros.ros.wing_node", common, remap={"__ns": "/victim"})
     again = None
@@ -106,9 +109,9 @@ def test_wing_killed_and_restarted_resynchronises_from_the_segment_history(model
         t_restart = restarted[0][0]
         assert s[1].t0_ns + 2_500_000_000 < t_restart < s[2].t0_ns   # it did restart mid-sine, before the glide
         n, stale = check_against(model, restarted, s)
-        assert n >= 150 and stale <= 2, (n, stale)
+        assert n >= 150 and stale == 0, (n, stale)
         n_steady, stale_steady = check_against(model, clouds_of(steady_pts), s)
-        assert n_steady >= 400 and stale_steady <= 4
+        assert n_steady >= 400 and stale_steady == 0
         # and the wings agree with each other: the restarted one's γ and w against the steady one's
         # closed form at the restarted one's stamps are the same numbers as above (one reference)
         assert np.abs(np.array([c[:, 3] for _, c in restarted])).max() > 1e-4     # a deformed, moving wing
@@ -129,7 +132,7 @@ def _wing_values(diag, name):
 def test_servo_killed_and_restarted_the_wing_follows_the_new_servo(model, cache_dir):
     ros = RosHarness("restart_servo_test")
     servo = start_node("efw_ros.ros.servo_node", {"zeta_c": 0.5, "omega_c": 6.0})
-    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache_dir})
+    wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache_dir, "publish_delay_ms": LOADED_DELAY_MS})
     new = None
     try:
         segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS)
@@ -177,7 +180,7 @@ def test_servo_killed_and_restarted_the_wing_follows_the_new_servo(model, cache_
         switch_ms = (after[k][0] - fresh[0].t0_ns) * 1e-6
         print(f"\nswitched to the new servo {switch_ms:.0f} ms after its first segment's t0; {n_old} clouds before, "
               f"{n_cont} continuing the old command, {n_new} from the new servo")
-        assert n_old >= 250 and n_new >= 100 and stale <= 2, (n_old, n_new, switch_ms, stale)   # ≥ 1 s of each
+        assert n_old >= 250 and n_new >= 100 and stale == 0, (n_old, n_new, switch_ms, stale)   # ≥ 1 s of each
         out = wing.output()
         assert out.count("from a new servo") == 1 and "Traceback" not in out and wing.alive()
     finally:

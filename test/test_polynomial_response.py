@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from test_response import rel_err
@@ -186,6 +186,7 @@ def test_polynomial_command_validation_and_values():
 
 
 @settings(max_examples=25, deadline=None)
+@example(p=[0.5, 0.5], zc=0.0, wc=2.0, g0=0.5, gd0=0.5, t_end=2e-3)   # γ̈ ≡ 0: found by hypothesis in CI
 @given(p=st.lists(st.floats(-5, 5), min_size=2, max_size=6), zc=st.floats(0.0, 2.0), wc=st.floats(2.0, 40.0),
        g0=st.floats(-0.5, 0.5), gd0=st.floats(-2, 2), t_end=st.sampled_from([2e-3, 0.05, 0.8]))
 def test_property_polynomial_pieces_vs_integrator(p, zc, wc, g0, gd0, t_end):
@@ -195,5 +196,12 @@ def test_property_polynomial_pieces_vs_integrator(p, zc, wc, g0, gd0, t_end):
     tau = np.linspace(0, t_end, 41)
     x0 = np.array([g0, gd0, 1e-4, -1e-5, 1e-3, 2e-3])
     r = SegmentResponse(servo, FlapCommand.polynomial(p), g0, gd0, om, 0.05, gim, x0[2:4], x0[4:])
-    err = rel_err(r.evaluate(tau), integrate(servo, horner(p), om, 0.05, gim, tau, x0))
+    y, ref = r.evaluate(tau), integrate(servo, horner(p), om, 0.05, gim, tau, x0)
+    err = rel_err(y, ref)
+    # γ̈ = ω_c²(γ_in − γ) − 2ζ_cω_cγ̇ is a difference of terms of size ω_c²|γ| + 2ζ_cω_c|γ̇|: where the
+    # servo follows the input exactly (ζ_c = 0 started on a ramp: γ̈ ≡ 0) both sides hold only the
+    # rounding of those terms, so the γ̈ row is measured against them, not against its own ~1e-16
+    terms = wc * wc * np.abs(ref[0]).max() + 2 * zc * wc * np.abs(ref[1]).max()
+    if terms > 0:
+        err[2] = np.abs(y[2] - ref[2]).max() / max(np.abs(ref[2]).max(), terms)
     assert err.max() <= 1e-9, err

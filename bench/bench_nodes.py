@@ -7,8 +7,9 @@
    sizes and QoS at the same rate on the same stamp grid (catching up missed samples as
    wing_node does), with one timer and rclpy's SingleThreadedExecutor like the nodes. The new
    wing_node (this tree), the old one (``--old-rev``, extracted with ``git archive``, default
-   the branch point) and the floor run at the same time, each in its own namespace, fed by one
-   servo_node (publishing joint_states at the same rate, a new sine commanded every second); this process reads every output of every node
+   the branch point) and the floor run at the same time, each in its own namespace, each wing fed
+   by a servo_node of its own tree (the segment encoding changed), each publishing joint_states at
+   the same rate, a new sine commanded every second; this process reads every output of every node
    (raw, no executor) and checks the rates from the stamps. CPU per window, the ratio to the
    floor per window; medians printed.
 2. RSS of servo_node and both wing_nodes over the same run (start, end, max).
@@ -167,8 +168,12 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
     wing_params = {"publish_rate_hz": float(rate), "cache_dir": cache, "segment_topic": "/servo/segment"}
     procs = {"servo": start_node("efw_ros.ros.servo_node", {"publish_rate_hz": float(rate)}, env=env)}
     procs["new"] = start_node("efw_ros.ros.wing_node", wing_params, extra_args=["-r", "__ns:=/new"], env=env)
-    procs["old"] = start_node("efw_ros.ros.wing_node", wing_params, extra_args=["-r", "__ns:=/old"], cwd=old,
-                              env=dict(env, PYTHONPATH=str(old)))
+    # the old wing follows an old servo (its segment encoding), in its own namespace
+    old_env = dict(env, PYTHONPATH=str(old))
+    procs["old_servo"] = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": float(rate)},
+                                    extra_args=["-r", "__ns:=/old_servo"], cwd=old, env=old_env)
+    procs["old"] = start_node("efw_ros.ros.wing_node", dict(wing_params, segment_topic="/old_servo/servo/segment"),
+                              extra_args=["-r", "__ns:=/old"], cwd=old, env=old_env)
     procs["floor"] = start_node("bench_nodes", cwd=ROOT / "bench", env=env,
                                 args=["--floor", str(rate), "--ros-args", "-r", "__ns:=/floor"])
     ctx = rclpy.Context()
@@ -176,7 +181,7 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
     node = rclpy.create_node("bench_nodes_reader", context=ctx)
     try:
         readers = {ns: Reader(node, f"/{ns}") for ns in ("new", "old", "floor")}
-        sine = node.create_publisher(Float64MultiArray, "flap_sine_cmd", 10)
+        sines = [node.create_publisher(Float64MultiArray, t, 10) for t in ("/flap_sine_cmd", "/old_servo/flap_sine_cmd")]
         end = time.monotonic() + 180
         while not all(r.counts["wing/modal_state"] >= 5 for r in readers.values()):
             for name, p in procs.items():
@@ -185,7 +190,8 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
             if time.monotonic() > end:
                 raise RuntimeError("nodes did not start: " + ", ".join(
                     f"{ns} {r.counts['wing/modal_state']}" for ns, r in readers.items()))
-            sine.publish(Float64MultiArray(data=[0.3, 2.0]))
+            for sine in sines:
+                sine.publish(Float64MultiArray(data=[0.3, 2.0]))
             time.sleep(0.1)
             for r in readers.values():
                 r.drain()
@@ -206,7 +212,8 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
                 now = time.monotonic()
                 if now >= next_cmd:                  # a new sine every second: segments keep coming
                     freq = 2.0 + (freq - 1.5) % 1.0
-                    sine.publish(Float64MultiArray(data=[0.3, freq]))
+                    for sine in sines:
+                        sine.publish(Float64MultiArray(data=[0.3, freq]))
                     next_cmd += 1.0
                 if now >= next_rss:
                     sample_rss(procs, rss)

@@ -30,10 +30,12 @@ def config_dir() -> Path:
 
 
 # hypothesis profiles (test/test_fuzz_*.py): "efw" by default (each property < ~30 s on a busy
-# machine), "efw_long" (HYPOTHESIS_PROFILE=efw_long, or bench/fuzz_long.py) for longer runs
+# machine), "efw_long" (HYPOTHESIS_PROFILE=efw_long, or bench/fuzz_long.py) for longer runs.
+# "efw" is derandomised: make test draws the same examples on every run and machine, so a red CI
+# run is a change's, not a new draw's; the random search is fuzz_long's (its finds become @example)
 from hypothesis import HealthCheck, settings  # noqa: E402
 
-settings.register_profile("efw", max_examples=60, deadline=None, print_blob=True,
+settings.register_profile("efw", max_examples=60, deadline=None, print_blob=True, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 settings.register_profile("efw_long", max_examples=2000, deadline=None, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -47,7 +47,7 @@ demo: setup
 	$(VPY) -m efw_ros.cli demo
 
 bench: setup
-	@for b in bench/*.py; do echo "== $$b"; $(VPY) $$b || exit 1; done
+	@for b in bench/[!_]*.py; do echo "== $$b"; $(VPY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) build install log out .pytest_cache

@@ -25,13 +25,7 @@ import time
 import timeit
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "test"))
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", str(int.from_bytes(os.urandom(1), "little") % 100 + 1))
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="efw_bench_log_"))
-
+import _rosenv  # noqa: E402,F401  (sys.path, ROS environment: before rclpy)
 import rclpy  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402

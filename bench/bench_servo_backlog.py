@@ -30,13 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "test"))
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", str(int.from_bytes(os.urandom(1), "little") % 100 + 1))
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="efw_bench_log_"))
+from _rosenv import ROOT  # noqa: E402  (sys.path, ROS environment: before rclpy)
 
 sys.path.insert(0, str(ROOT / "bench"))
 from bench_nodes import OLD_REV, old_tree  # noqa: E402

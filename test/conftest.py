@@ -29,6 +29,20 @@ def config_dir() -> Path:
     return ROOT / "config"
 
 
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory) -> str:
+    """A modal-solve cache of the test module's own (the nodes it starts get ``cache_dir``)."""
+    return str(tmp_path_factory.mktemp("modes_cache"))
+
+
+@pytest.fixture(scope="module")
+def model(cache_dir):
+    """The default wing's model as wing_node builds it (FEM solve of config/rrs_wing.yaml, cached
+    in ``cache_dir``, so the nodes then load it). A module with another wing defines its own."""
+    from efw_ros.core.model_sources import wing_modal_model
+    return wing_modal_model(cache_dir=cache_dir)
+
+
 # hypothesis profiles (test/test_fuzz_*.py): "efw" by default (each property < ~30 s on a busy
 # machine), "efw_long" (HYPOTHESIS_PROFILE=efw_long, or bench/fuzz_long.py) for longer runs.
 # "efw" is derandomised: make test draws the same examples on every run and machine, so a red CI

@@ -5,7 +5,6 @@ lost, the count is in the diagnostics and in one warning."""
 import signal
 import time
 
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nodetools import RosHarness, start_node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -17,11 +16,6 @@ from efw_ros.ros.intake import SequenceGaps
 
 SEGMENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("modes_cache"))
 
 
 def info(seq):

@@ -20,7 +20,6 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 from test_wing_node import LOADED_DELAY_MS, SEGMENT_QOS, assert_f32_close, expected_cloud
 
-from efw_ros.core.model_sources import wing_modal_model
 from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
 SINE = [math.radians(30.0), 1.0]      # Table 3: 30°, 1 Hz
@@ -28,16 +27,6 @@ SINE = [math.radians(30.0), 1.0]      # Table 3: 30°, 1 Hz
 #: its start; with publish_delay_ms none may (the tests assert 0 such clouds)
 STALE_NS = 100_000_000
 GLIDE = math.radians(5.0)             # the glide hold at t = 4.2 s
-
-
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("modes_cache"))
-
-
-@pytest.fixture(scope="module")
-def model(cache_dir):
-    return wing_modal_model(cache_dir=cache_dir)
 
 
 def last_stamp(inbox) -> int:

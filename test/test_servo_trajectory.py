@@ -7,7 +7,6 @@ import math
 import time
 
 import numpy as np
-import pytest
 from builtin_interfaces.msg import Duration
 from nodetools import RosHarness, reference_timeline, start_node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -242,11 +241,6 @@ def test_bad_trajectories_are_rejected_with_one_warning_and_change_nothing():
         rig.wait_segments(2 + 6)
     finally:
         rig.close()
-
-
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("modes_cache"))
 
 
 def test_wing_modal_state_follows_scheduled_and_replacing_trajectories_exactly(cache_dir):

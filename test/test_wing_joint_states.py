@@ -19,22 +19,11 @@ from std_msgs.msg import Float64MultiArray
 
 from efw_ros.core.kinematics import elastic_displacement
 from efw_ros.core.measured import JointStateFollower
-from efw_ros.core.model_sources import wing_modal_model
 from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 from efw_ros.ros.messages import joint_state
 
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 PERIOD = 10_000_000  # the wing's default 100 Hz
-
-
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("modes_cache"))
-
-
-@pytest.fixture(scope="module")
-def model(cache_dir):
-    return wing_modal_model(cache_dir=cache_dir)
 
 
 def integrate_modes(model, t_ns, g, gd, t_eval_ns):

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Float64MultiArray
 
 from efw_ros.core.kinematics import deformed_positions, elastic_displacement
-from efw_ros.core.model_sources import load_modal_model, wing_modal_model
+from efw_ros.core.model_sources import load_modal_model
 from efw_ros.core.servo import FlapCommand
 from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
@@ -22,17 +22,6 @@ F32 = 2.0 ** -23  # float32 spacing relative to the value
 #: publish_delay_ms of the tests that send commands at random times: the servo -> wing delivery
 #: on the shared, loaded test machine took up to ~12 ms (the default 5 ms covers an idle host)
 LOADED_DELAY_MS = 20.0
-
-
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("modes_cache"))
-
-
-@pytest.fixture(scope="module")
-def model(cache_dir):
-    """The default wing's model as the node builds it (FEM solve of config/rrs_wing.yaml, cached)."""
-    return wing_modal_model(cache_dir=cache_dir)
 
 
 class Rig:

@@ -25,16 +25,6 @@ SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, dura
 STALE_NS = 100_000_000      # a sample may reflect the previous segment this long after a t0 (test_wing_node)
 
 
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("outputs_cache"))
-
-
-@pytest.fixture(scope="module")
-def model(cache_dir):
-    return wing_modal_model(cache_dir=cache_dir)
-
-
 def _by_stamp(msgs):
     return {stamp_ns(m.header.stamp): m for m in msgs}
 

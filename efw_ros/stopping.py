@@ -27,7 +27,10 @@ EXECUTABLES = {"efw_ros.ros.servo_node": 0, "efw_ros.ros.wing_node": 0, "efw_ros
 SCRIPTS = {"servo_node": "efw_ros.ros.servo_node", "wing_node": "efw_ros.ros.wing_node",
            "command_player": "efw_ros.ros.command_player", "efw": "efw_ros.cli"}
 
-_STOP = threading.Event()
+#: set by the handler, read by ``stop_requested``: a plain flag, not a threading.Event, because a
+#: second signal can run the handler again inside the first one (0 ms apart), and Event.set takes
+#: a non-reentrant lock: the main thread then waited on itself for ever (1 in 84 SIGTERM pairs)
+_STOP = [False]
 
 
 def executable_status(argv=None) -> Optional[int]:
@@ -64,7 +67,7 @@ def install_early(argv=None) -> None:
 
 
 def _on_signal(signum, frame) -> None:
-    _STOP.set()
+    _STOP[0] = True
 
 
 def install_stop_handlers() -> None:
@@ -81,4 +84,4 @@ def ignore_signals() -> None:
 
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM has arrived (after ``install_stop_handlers``)."""
-    return _STOP.is_set()
+    return _STOP[0]

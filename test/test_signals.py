@@ -172,3 +172,42 @@ def test_every_signal_pattern_exits_cleanly(kind, repeats, tmp_path, cache_dir):
 ])
 def test_the_first_stage_is_only_for_the_executables(argv, status):
     assert executable_status(argv) == status
+
+
+STORM_CHILD = """
+import sys, time
+from efw_ros.stopping import install_stop_handlers, stop_requested
+install_stop_handlers()
+print("ready", flush=True)
+t_end = time.monotonic() + 3.0
+while time.monotonic() < t_end:     # Python bytecode running: handlers run, and nest, between any two
+    stop_requested()
+print("alive", stop_requested(), flush=True)
+"""
+
+
+def test_the_stop_handler_survives_a_signal_storm():
+    """Signals arriving while the handler runs make it run again inside itself. With a
+    threading.Event the nested ``set`` waited on the lock the outer one held (servo_node hung
+    after two SIGTERMs 0 ms apart, 1 in 84 in CI) or, under this storm, recursed until
+    RecursionError killed the process (−2 after ~1e5 signals). The plain flag survives
+    200,000 signals from another process and the loop keeps running."""
+    import os
+    import subprocess
+    child = subprocess.Popen([sys.executable, "-c", STORM_CHILD], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True)
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        sent = 0
+        while child.poll() is None and sent < 200_000:
+            try:
+                os.kill(child.pid, signal.SIGTERM)
+                os.kill(child.pid, signal.SIGINT)
+            except ProcessLookupError:
+                break
+            sent += 2
+        out = child.communicate(timeout=30)[0]
+    finally:
+        child.kill()
+    assert child.returncode == 0, (child.returncode, sent, out[-2000:])
+    assert "alive True" in out and "Traceback" not in out, out[-2000:]

@@ -115,13 +115,20 @@ def test_wing_counts_segments_lost_when_the_servo_history_overflows(cache_dir):
                 cmd.publish(Float64(data=0.001 * (k % 100)))
                 if k % 100 == 99:
                     time.sleep(0.05)
-            assert ros.wait_for(lambda: len(segs) >= n + 1, 30)       # the servo published them all
+            def servo_done():  # every command taken: a segment each, or counted lost by the servo
+                v = diag_values(diag, "servo")
+                return v is not None and int(v["segments published"]) + int(v["command-queue overflows"]) >= n + 1
+            # the servo's own count, not this test's subscriber (whose reader queue may overflow
+            # on a busy machine: once only 1 of the 1501 was missing there)
+            assert ros.wait_for(servo_done, 60), diag_values(diag, "servo")
         finally:
             wing.proc.send_signal(signal.SIGCONT)
+        total = int(diag_values(diag, "servo")["segments published"])
+        assert total > 1000 and len(segs) <= total
 
         def settled():
             v = diag_values(diag, "wing")
-            return v is not None and int(v["segments chained"]) + int(v["segments lost"]) == n + 1
+            return v is not None and int(v["segments chained"]) + int(v["segments lost"]) == total
         assert ros.wait_for(settled, 30), (diag_values(diag, "wing"), wing.output())
         v = diag_values(diag, "wing")
         assert int(v["segments lost"]) > 0               # more than the writer keeps and the transport buffers

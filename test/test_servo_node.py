@@ -278,6 +278,27 @@ def test_params_file_is_read(tmp_path):
         r.close()
 
 
+def test_integers_given_for_double_parameters_are_taken(tmp_path):
+    """``-p publish_rate_hz:=250`` and ``omega_c: 7`` in a params file (integers, as people type
+    them) set the double parameters: the stamps are 4 ms apart and the step follows ω_c = 7."""
+    f = tmp_path / "ints.yaml"
+    f.write_text("/**/servo_node:\n  ros__parameters:\n    omega_c: 7\n    zeta_c: 1\n")
+    r = ServoRig(params={"publish_rate_hz": 250}, params_files=[f])
+    try:
+        got = r.ros.get_parameters("servo_node", ["publish_rate_hz", "omega_c", "zeta_c"])
+        assert got == {"publish_rate_hz": 250.0, "omega_c": 7.0, "zeta_c": 1.0}
+        assert all(isinstance(v, float) for v in got.values())
+        t, _, _ = r.joint_samples()
+        dt = np.diff(t)
+        assert np.median(dt) == 4_000_000 and np.all(dt % 4_000_000 == 0), dt
+        r.send_angle(0.2)
+        r.wait_segments(2)
+        seg = r.segments()[1]
+        assert seg.servo == Servo(1.0, 7.0)
+    finally:
+        r.close()
+
+
 @pytest.mark.parametrize("params, extra, field", [
     ({"zeta_c": 20.0}, None, "zeta_c"),
     ({"omega_c": 0.0}, None, "omega_c"),

@@ -122,7 +122,7 @@ class Timeline:
 
     def command(self, t_ns: int, cmd: FlapCommand, servo: Optional[Servo] = None, *,
                 gamma0: Optional[float] = None, gamma_dot0: Optional[float] = None,
-                now_ns: Optional[int] = None) -> Segment:
+                now_ns: Optional[int] = None, at: Optional[State] = None) -> Segment:
         """Start ``cmd`` at ``t_ns`` from the exact state there (``servo``: a new servo from then on,
         default the current one). ``gamma0``/``gamma_dot0`` re-synchronise the servo state (γ, γ̇)
         at ``t_ns`` with given values (e.g. a servo's published ones, after a missed segment); η, η̇
@@ -130,7 +130,8 @@ class Timeline:
         command (from its initial state); an earlier time raises InputError and leaves the
         timeline unchanged (as does any bad argument: ``WingModes.segment`` validates them
         before anything changes). ``now_ns`` (default ``t_ns``): the owner's present, for the
-        history bound (``_trim``; a segment scheduled ahead is not counted)."""
+        history bound (``_trim``; a segment scheduled ahead is not counted). ``at``: ``state(t_ns)``
+        when the caller has already evaluated it (``SegmentFollower.follow``): not evaluated again."""
         t_ns = require_ns("t_ns", t_ns)
         last = self._segments[-1]
         if servo is None:
@@ -139,6 +140,8 @@ class Timeline:
             raise InputError("t_ns", f"{t_ns} is before the last command at {last.t0_ns} ns")
         if t_ns == last.t0_ns:
             g, gd, eta, eta_dot = last.gamma0, last.gamma_dot0, last.eta0, last.eta_dot0
+        elif at is not None and at.t_ns == t_ns:
+            g, gd, eta, eta_dot = at.gamma, at.gamma_dot, at.eta.copy(), at.eta_dot.copy()
         else:
             g, gd, eta, eta_dot = last.response.state_at((t_ns - last.t0_ns) * NS)
         if gamma0 is not None:
@@ -405,7 +408,7 @@ class SegmentFollower:
                           and abs(float(st.gamma_dot) - gd0) <= GAMMA_DOT_TOL * (1.0 + abs(gd0)))
             # the servo's present is the segment's issue time (version 2): the pieces it scheduled
             # ahead do not count against the history bound
-            tl.command(t0, seg.command, seg.servo, gamma0=g0, gamma_dot0=gd0, now_ns=issued)
+            tl.command(t0, seg.command, seg.servo, gamma0=g0, gamma_dot0=gd0, now_ns=issued, at=st)
         except InputError:
             tl._segments[:], tl._starts[:] = kept        # unchanged (a truncation undone)
             raise

@@ -261,9 +261,10 @@ def print_cpu(res: dict, old_rev: str) -> None:
     print(f"  median {med([r['floor'] for r in rows]):8.1f} {med([r['new'] for r in rows]):7.1f} "
           f"{med([r['old'] for r in rows]):7.1f} {med(nf):10.2f} {med(of):10.2f} {med([r['servo'] for r in rows]):8.1f}")
     ok = [r for r in rows if kept_up(r, rate)]
-    print(f"  * a node published under 98 % of the rate in that window (the machine starved it: its CPU is what it "
-          f"was given); median ratios over the {len(ok)} other windows: new/floor "
-          f"{med([r['new'] / r['floor'] for r in ok]):.2f}, old/floor {med([r['old'] / r['floor'] for r in ok]):.2f}")
+    if len(ok) < len(rows):
+        print(f"  * a node published under 98 % of the rate in that window (the machine starved it: its CPU is what it "
+              f"was given); median ratios over the {len(ok)} other windows: new/floor "
+              f"{med([r['new'] / r['floor'] for r in ok]):.2f}, old/floor {med([r['old'] / r['floor'] for r in ok]):.2f}")
     last = rows[-1]
     for ns in ("floor", "new", "old"):
         c = last[f"{ns}_counts"]

@@ -6,7 +6,8 @@ no link to it, no default route). Needs root and iproute2 (``ip``).
 10.200.0.<i+1>/24 and a switch namespace ``efwnet_<pid>_sw``; ``close()`` kills what runs in them
 and deletes them, also after a failed test (use it in ``with`` or try/finally).
 ``clean_stale()`` deletes the namespaces left by a process that no longer exists (a killed run).
-``Hosts.start(i, cmd, env)`` runs a command in host i (``ip netns exec``) as a ``NetProcess``.
+``Hosts.start(i, module, name, args)`` runs ``python -m module args`` in host i (``ip netns exec``)
+as a ``nodetools.NodeProcess``.
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
+
+from nodetools import NodeProcess
 
 PREFIX = "efwnet_"
 SUBNET = "10.200.0"
@@ -56,41 +59,6 @@ def clean_stale() -> List[str]:
     return gone
 
 
-class NetProcess:
-    """A command run in a namespace, its process group of its own, stdout+stderr in a file."""
-
-    def __init__(self, ns: str, cmd: Sequence[str], env: Dict[str, str], cwd, log_dir: Path, name: str):
-        self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(["ip", "netns", "exec", ns, *cmd], cwd=str(cwd), env=env, stdout=self._log,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def output(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def wait(self, timeout: float = 30.0) -> int:
-        return self.proc.wait(timeout=timeout)
-
-    def stop(self, sig=signal.SIGINT, timeout: float = 15.0) -> int:
-        if self.alive():
-            self.proc.send_signal(sig)
-        return self.proc.wait(timeout=timeout)
-
-    def close(self) -> None:
-        if self.alive():
-            try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            self.proc.wait(timeout=10)
-        self._log.close()
-
-
 class Hosts:
     """``n`` host namespaces on one bridge (module docstring)."""
 
@@ -100,7 +68,7 @@ class Hosts:
         self.names = [f"{self.tag}_h{i}" for i in range(n)]
         self.addresses = [f"{SUBNET}.{i + 1}" for i in range(n)]
         self.log_dir = Path(tempfile.mkdtemp(prefix="efw_netns_"))
-        self._procs: List[NetProcess] = []
+        self._procs: List[NodeProcess] = []
         try:
             self._build()
         except BaseException:
@@ -151,8 +119,11 @@ class Hosts:
                     "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0"})
         return env
 
-    def start(self, i: int, cmd: Sequence[str], name: str, cwd, env: Optional[Dict[str, str]] = None) -> NetProcess:
-        p = NetProcess(self.names[i], cmd, env if env is not None else self.ros_env(i), cwd, self.log_dir, name)
+    def start(self, i: int, module: str, name: str, args: Sequence[str] = (),
+              env: Optional[Dict[str, str]] = None) -> NodeProcess:
+        """``python -m module args`` in host ``i`` with its ROS environment (``ros_env``)."""
+        p = NodeProcess(module, args=list(args), env=env if env is not None else self.ros_env(i),
+                        log_dir=self.log_dir, prefix=["ip", "netns", "exec", self.names[i]], name=name)
         self._procs.append(p)
         return p
 

@@ -69,17 +69,20 @@ def ros_args(params: Optional[Dict[str, object]] = None, params_files: Sequence 
 
 
 class NodeProcess:
-    """A node started as ``python -m module --ros-args ...`` in its own process (group)."""
+    """A node started as ``python -m module --ros-args ...`` in its own process (group);
+    ``prefix``: a command it runs under (``ip netns exec <ns>``: test/netns.py), ``name``: its
+    name in the log file's name (default the module's last part)."""
 
     def __init__(self, module: str, params: Optional[Dict[str, object]] = None, *, params_files: Sequence = (),
                  remap: Optional[Dict[str, str]] = None, extra_args: Sequence[str] = (),
                  args: Optional[Sequence[str]] = None, env: Optional[Dict[str, str]] = None, cwd=ROOT,
-                 log_dir=None):
+                 log_dir=None, prefix: Sequence[str] = (), name: Optional[str] = None):
         self.module = module
+        self.name = name or module.rsplit('.', 1)[-1]
         argv = list(args) if args is not None else ros_args(params, params_files, remap, extra_args)
-        self.cmd = [sys.executable, "-m", module] + argv
+        self.cmd = list(prefix) + [sys.executable, "-m", module] + argv
         self._dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="efw_node_"))
-        self.log_path = self._dir / f"{module.rsplit('.', 1)[-1]}_{time.monotonic_ns()}.log"
+        self.log_path = self._dir / f"{self.name}_{time.monotonic_ns()}.log"
         self._log = open(self.log_path, "wb")
         e = dict(os.environ)
         e["PYTHONUNBUFFERED"] = "1"

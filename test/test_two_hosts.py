@@ -14,7 +14,7 @@ from pathlib import Path
 
 import netns
 import pytest
-from nodetools import ROOT, RosHarness
+from nodetools import RosHarness
 from test_wing_node import check_clouds
 
 from efw_ros.analysis.bag import read_bag
@@ -48,7 +48,6 @@ def wait_for(pred, procs, timeout, what):
 
 
 def run_two_hosts(tmp_path, cache):
-    py = sys.executable
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text(SCENARIO)
     bag = tmp_path / "bag"
@@ -59,16 +58,15 @@ def run_two_hosts(tmp_path, cache):
             assert hosts.links(i) == ["lo", "eth0"], hosts.links(i)
             r = subprocess.run(["ip", "-n", hosts.names[i], "route", "get", "1.1.1.1"], capture_output=True, text=True)
             assert r.returncode != 0 and "unreachable" in r.stderr, (r.stdout, r.stderr)
-        rec = hosts.start(rec_ns, [py, "-m", "efw_ros.cli", "record", "--out", str(bag)], "recorder", ROOT)
+        rec = hosts.start(rec_ns, "efw_ros.cli", "recorder", ["record", "--out", str(bag)])
         wait_for(lambda: "recording into" in rec.output(), [rec], 60, "the recorder did not start")
-        servo = hosts.start(servo_ns, [py, "-m", "efw_ros.ros.servo_node"], "servo", ROOT)
-        wing = hosts.start(wing_ns, [py, "-m", "efw_ros.ros.wing_node", "--ros-args", "-p", f"cache_dir:={cache}"],
-                           "wing", ROOT)
+        servo = hosts.start(servo_ns, "efw_ros.ros.servo_node", "servo")
+        wing = hosts.start(wing_ns, "efw_ros.ros.wing_node", "wing", ["--ros-args", "-p", f"cache_dir:={cache}"])
         procs = [rec, servo, wing]
         wait_for(lambda: f"first message on /{POINTS}" in rec.output(), procs, 90,
                  "no cloud reached the recorder across the hosts")
-        player = hosts.start(rec_ns, [py, "-m", "efw_ros.ros.command_player", "--ros-args", "-p",
-                                      f"scenario:={scenario}", "-p", "min_subscribers:=2"], "player", ROOT)
+        player = hosts.start(rec_ns, "efw_ros.ros.command_player", "player",
+                             ["--ros-args", "-p", f"scenario:={scenario}", "-p", "min_subscribers:=2"])
         procs.append(player)
         assert player.wait(60) == 0, player.output()
         time.sleep(0.5)

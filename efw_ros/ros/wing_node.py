@@ -158,9 +158,9 @@ class WingNode(Node):
 
     def _tick(self):
         src = self._source
-        self._check_clock()
-        src.take()
-        now = int(self.get_clock().now().nanoseconds)
+        now = self._check_clock()
+        if src.take():  # the clock after taking (a late joiner's quiet period counts from the take)
+            now = int(self.get_clock().now().nanoseconds)
         if not src.ready(now):
             return
         self._last_ns = now

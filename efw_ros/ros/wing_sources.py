@@ -4,7 +4,7 @@ and offer the small interface the node's tick uses, so wing_node does the same p
 the input (docs/nodes.md "The two inputs"):
 
 - ``take()``: take what is still waiting in the subscription's queue (the executor may run the
-  timer before the subscription);
+  timer before the subscription); True if it took anything;
 - ``ready(now)``: something to publish from (segments: the first ones and the start-up quiet
   period of a late joiner's history);
 - ``horizon(now)``: the newest stamp that may be evaluated now;
@@ -95,14 +95,20 @@ class SegmentSource:
         if self._first and len(self._pending) > n:
             self._quiet_from_ns = self._now() + STARTUP_QUIET_NS
 
-    def take(self) -> None:
+    def take(self) -> bool:
         """Chain every segment received since the last tick, in order, exactly, including those
-        still waiting in the subscription's queue."""
+        still waiting in the subscription's queue; True if there was any."""
         msgs, lost = self._intake.take()
-        self._lost(lost)
-        self._decode(msgs)
-        while self._pending:
-            self._apply(*self._pending.popleft())
+        if lost:
+            self._lost(lost)
+        if msgs:
+            self._decode(msgs)
+        pending = self._pending
+        if not pending:
+            return False
+        while pending:
+            self._apply(*pending.popleft())
+        return True
 
     def _apply(self, seg, seq=None):
         """Chain ``seg`` into the one Timeline and log what that took. One servo's writer numbers
@@ -207,9 +213,12 @@ class JointStateSource:
         if self._on_samples is not None:
             self._on_samples()
 
-    def take(self) -> None:
+    def take(self) -> bool:
+        took = False
         for m in take_pending(self._sub):
             self._add(m)
+            took = True
+        return took
 
     def _reject(self, reason: str) -> None:
         self._health.rejected_sample()

@@ -2,14 +2,16 @@
 flapping controller streaming a short horizon does): each message 5 quintic points over 25 ms
 (stamp 0: from arrival, replacing the rest of the previous one), so 6 segments per message.
 Prints the core's cost per message in this process, each node's CPU (from /proc/<pid>/stat) with the stream and with a plain hold over the
-same window, the segments per second, the latency from publishing a message to receiving (here)
-the servo's handling of it (the issue time its segments carry, on the same system clock; median,
-99th percentile, max), and whether the wing re-synchronised (a segment missed) or warned.
+same window, the segments per second, the latency from publishing a message to the servo's
+handling of it (the issue time its segments carry) and to the DDS receipt here of its first
+segment (both on the same system clock; median, 99th percentile, max), and whether the wing
+re-synchronised (a segment missed) or warned.
 
     .venv/bin/python bench/bench_trajectory.py [--seconds 5] [--rate 200]
 
 The nodes run as separate processes next to this one (servo_node at 200 Hz joint_states, the
-default wing_node at 100 Hz).
+default wing_node at 100 Hz). This process sends from one thread and takes the segments between
+sends (no executor thread: its GIL would delay the sends and count as latency).
 """
 from __future__ import annotations
 
@@ -22,16 +24,18 @@ from pathlib import Path
 
 import _rosenv  # noqa: E402,F401  (sys.path, ROS environment: before rclpy)
 import numpy as np
+import rclpy  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
-from nodetools import RosHarness, start_node  # noqa: E402
+from nodetools import start_node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from efw_ros.interfaces.wire import decode_segment  # noqa: E402
+from efw_ros.ros.intake import take_pending  # noqa: E402
 
-SEGMENT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 N_POINTS, HORIZON_S = 5, 0.025
 
 
@@ -96,15 +100,28 @@ def main(argv=None) -> int:
     cache = os.environ.get("EFW_CACHE_DIR", str(Path.home() / ".cache" / "efw_ros"))
     servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
     wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache})
-    ros = RosHarness("bench_trajectory")
+    # one thread, no executor: the segments are taken between sends (an executor thread here would
+    # hold the GIL while this loop wants to send, and that wait would count as the servo's latency)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("bench_trajectory", context=ctx)
     try:
-        segs = ros.subscribe("servo/segment", Float64MultiArray, SEGMENT_QOS, raw=True)
-        modal = ros.subscribe("wing/modal_state", JointState, 100, raw=True)
-        pub = ros.publisher("joint_trajectory", JointTrajectory, QoSProfile(depth=1000))
-        assert ros.wait_for(lambda: len(modal) >= 5 and pub.get_subscription_count() >= 1, 120), \
-            servo.output() + wing.output()
+        n_max = int(args.seconds * args.rate * (N_POINTS + 1)) + 2000
+        seg_sub = node.create_subscription(Float64MultiArray, "servo/segment", lambda _m: None,
+                                           QoSProfile(depth=n_max, reliability=ReliabilityPolicy.RELIABLE,
+                                                      durability=DurabilityPolicy.TRANSIENT_LOCAL), raw=True)
+        modal_sub = node.create_subscription(JointState, "wing/modal_state", lambda _m: None, 100, raw=True)
+        pub = node.create_publisher(JointTrajectory, "joint_trajectory", QoSProfile(depth=1000))
+        segs, modal = [], []
+        end = time.monotonic() + 120
+        while not (len(modal) >= 5 and pub.get_subscription_count() >= 1):
+            assert time.monotonic() < end and servo.alive() and wing.alive(), servo.output() + wing.output()
+            time.sleep(0.05)
+            modal.extend(take_pending(modal_sub))
         time.sleep(1.0)
         idle = cpu([servo, wing], args.seconds)
+        segs.extend(take_pending(seg_sub, with_info=True))
+        n_before = len(segs)
         sent = []
 
         def stream(seconds):
@@ -113,39 +130,51 @@ def main(argv=None) -> int:
             k = 0
             while time.monotonic() - t_start < seconds:
                 target = t_start + k * period
+                msg = message(k * period)            # built before the send time is taken
                 time.sleep(max(0.0, target - time.monotonic()))
                 sent.append(time.time_ns())
-                pub.publish(message(k * period))
+                pub.publish(msg)
                 k += 1
-        n_before = len(segs)
+                segs.extend(take_pending(seg_sub, with_info=True))
         busy = cpu([servo, wing], args.seconds, stream)
-        ros.wait_for(lambda: len(segs) - n_before >= 6 * len(sent), 10.0)
-        decoded = [decode_segment(m) for m in segs.decoded(Float64MultiArray)[n_before:]]
+        end = time.monotonic() + 10.0
+        while len(segs) - n_before < 6 * len(sent) and time.monotonic() < end:
+            time.sleep(0.02)
+            segs.extend(take_pending(seg_sub, with_info=True))
+        decoded = [(decode_segment(deserialize_message(m, Float64MultiArray)), info["received_timestamp"])
+                   for m, info in segs[n_before:]]
         # each message's segments carry the servo's clock at its arrival (the issue time); the
-        # node clock is the system clock here, as is ``sent``
-        issued = sorted({s.issued_ns for s in decoded})
-        lat = np.array([(i - s) * 1e-6 for s, i in zip(sent, issued)]) if len(issued) == len(sent) else None
-        firsts = issued
+        # node clock is the system clock here, as is ``sent`` and the DDS receipt time
+        first_receipt = {}
+        for seg, received in decoded:
+            first_receipt.setdefault(seg.issued_ns, received)
+        issued = sorted(first_receipt)
+        lat = lat_rx = None
+        if len(issued) == len(sent):
+            lat = np.array([(i - s) * 1e-6 for s, i in zip(sent, issued)])
+            lat_rx = np.array([(first_receipt[i] - s) * 1e-6 for s, i in zip(sent, issued)])
         print(f"\njoint_trajectory at {args.rate:g} Hz ({N_POINTS} quintic points over {HORIZON_S * 1e3:g} ms each, "
-              f"stamp 0), {args.seconds:g} s, {os.cpu_count()} CPUs")
+              f"stamp 0), {args.seconds:g} s, {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}")
         print(f"{'':<28} {'servo_node CPU %':>17} {'wing_node CPU %':>16}")
         print(f"{'holding (no commands)':<28} {idle[0]:>17.1f} {idle[1]:>16.1f}")
         print(f"{'trajectory stream':<28} {busy[0]:>17.1f} {busy[1]:>16.1f}")
-        print(f"messages sent {len(sent)}, distinct issue times received {len(firsts)}, segments {len(decoded)} "
+        print(f"messages sent {len(sent)}, distinct issue times received {len(issued)}, segments {len(decoded)} "
               f"({len(decoded) / args.seconds:.0f}/s)")
         if lat is not None:
             print(f"publish -> handled by servo_node (its issue time): median {np.median(lat):.2f} ms, "
                   f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms")
+            print(f"publish -> its first segment received here (DDS receipt): median {np.median(lat_rx):.2f} ms, "
+                  f"p99 {np.percentile(lat_rx, 99):.2f} ms, max {lat_rx.max():.2f} ms")
         out = wing.output()
         print(f"wing warnings: {sum('[WARN]' in ln for ln in out.splitlines())} "
               f"(re-synchronised: {sum('not where this node' in ln for ln in out.splitlines())}); "
               f"servo rejections: {sum('rejected' in ln for ln in servo.output().splitlines())}")
     finally:
-        ros.close()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
         servo.close()
         wing.close()
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

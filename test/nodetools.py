@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -19,6 +18,8 @@ import threading
 import time
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence
+
+from efw_ros.cli.child import ChildProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -68,8 +69,9 @@ def ros_args(params: Optional[Dict[str, object]] = None, params_files: Sequence 
     return args
 
 
-class NodeProcess:
-    """A node started as ``python -m module --ros-args ...`` in its own process (group);
+class NodeProcess(ChildProcess):
+    """A node started as ``python -m module --ros-args ...`` in its own process (group), output in
+    a log file (``efw_ros.cli.child.ChildProcess``: output, wait, stop, kill, close);
     ``prefix``: a command it runs under (``ip netns exec <ns>``: test/netns.py), ``name``: its
     name in the log file's name (default the module's last part)."""
 
@@ -78,64 +80,16 @@ class NodeProcess:
                  args: Optional[Sequence[str]] = None, env: Optional[Dict[str, str]] = None, cwd=ROOT,
                  log_dir=None, prefix: Sequence[str] = (), name: Optional[str] = None):
         self.module = module
-        self.name = name or module.rsplit('.', 1)[-1]
+        name = name or module.rsplit('.', 1)[-1]
         argv = list(args) if args is not None else ros_args(params, params_files, remap, extra_args)
-        self.cmd = list(prefix) + [sys.executable, "-m", module] + argv
-        self._dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="efw_node_"))
-        self.log_path = self._dir / f"{self.name}_{time.monotonic_ns()}.log"
-        self._log = open(self.log_path, "wb")
+        log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="efw_node_"))
         e = dict(os.environ)
         e["PYTHONUNBUFFERED"] = "1"
         e.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
         if env:
             e.update(env)
-        self.proc = subprocess.Popen(self.cmd, cwd=str(cwd), env=e, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def output(self) -> str:
-        """Everything the process wrote to stdout and stderr so far."""
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def wait(self, timeout: float = 30.0) -> int:
-        """Wait for the process to exit on its own; its exit status (TimeoutExpired if still running)."""
-        return self.proc.wait(timeout=timeout)
-
-    def stop(self, sig=signal.SIGINT, timeout: float = 15.0) -> int:
-        """Send ``sig`` to the process and wait for its exit status (killed after ``timeout``)."""
-        if self.alive():
-            self.proc.send_signal(sig)
-        try:
-            return self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            raise
-
-    def kill(self):
-        if self.alive():
-            try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            self.proc.wait(timeout=10)
-
-    def close(self):
-        self.kill()
-        self._log.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+        super().__init__(name, list(prefix) + [sys.executable, "-m", module] + argv,
+                         log_dir / f"{name}_{time.monotonic_ns()}.log", env=e, cwd=cwd)
 
     # -- /proc -----------------------------------------------------------------------------
     def rss_bytes(self) -> int:

@@ -12,12 +12,11 @@ import os
 import random
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List
 
 import yaml
 from sensor_msgs.msg import JointState, PointCloud2
@@ -36,6 +35,7 @@ from ..ros.graph import GraphWatch
 from ..ros.qos import segment_subscription_qos
 from ..ros.recorder import NODE_NAME as RECORDER_NODE
 from ..ros.servo_node import NODE_NAME as SERVO_NODE
+from .child import ChildProcess
 
 HELP = "the paper's scenario through servo_node, wing_node, recorder and command_player, analysed into out/demo/"
 
@@ -49,43 +49,6 @@ def add_arguments(p) -> None:
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds allowed for the nodes to come up")
-
-
-class _Proc:
-    """One child process in its own session, output into a log file."""
-
-    def __init__(self, name: str, cmd: List[str], log_dir: Path, env: Dict[str, str]):
-        self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     env=env, start_new_session=True)
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def output(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def tail(self, n: int = 8) -> str:
-        return "\n".join("    " + line for line in self.output().strip().splitlines()[-n:])
-
-    def stop(self, timeout: float = 10.0) -> Optional[int]:
-        if self.alive():
-            try:
-                self.proc.send_signal(signal.SIGINT)
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(self.proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                self.proc.wait(timeout=5)
-        if not self._log.closed:
-            self._log.close()
-        return self.proc.returncode
 
 
 def demo_environment() -> Dict[str, str]:
@@ -104,7 +67,7 @@ def demo_environment() -> Dict[str, str]:
     return env
 
 
-def _wait_for(pred, timeout: float, procs: List[_Proc], what: str) -> None:
+def _wait_for(pred, timeout: float, procs: List[ChildProcess], what: str) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if pred():
@@ -161,10 +124,10 @@ def run(args) -> int:
     py = sys.executable
     ros = ["--ros-args", "--params-file", str(params)]
     say(f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery on localhost, node logs in {work}")
-    procs: List[_Proc] = []
+    procs: List[ChildProcess] = []
 
     def start(name, cmd):
-        p = _Proc(name, cmd, work, env)
+        p = ChildProcess(name, cmd, work / f"{name}.log", env)
         procs.append(p)
         return p
 
@@ -275,6 +238,7 @@ def run(args) -> int:
                 p.stop(timeout=5)
             except Exception:
                 pass
+            p.close()
         signal.signal(signal.SIGTERM, previous_term)
         if status == 0:
             shutil.rmtree(work, ignore_errors=True)

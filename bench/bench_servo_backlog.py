@@ -40,12 +40,9 @@ MiB = 1024 * 1024
 
 
 def drain(sub, out):
-    while True:
-        with sub.handle:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        if taken is None:
-            return
-        out.append(taken)
+    """Append every (message, info) waiting in ``sub``'s queue to ``out``."""
+    from efw_ros.ros.intake import take_pending
+    out.extend(take_pending(sub, with_info=True))
 
 
 def diag_values(diags, name_part):

@@ -279,3 +279,62 @@ def test_the_bag_holds_the_publishers_offered_qos(tmp_path):
     (c,) = from_reader["/chatter"]
     assert (c.history.value, c.depth, c.reliability.value, c.durability.value) == \
            (int(HistoryPolicy.UNKNOWN), 0, int(ReliabilityPolicy.BEST_EFFORT), int(DurabilityPolicy.VOLATILE))
+
+
+def test_messages_that_arrive_before_the_graph_shows_their_publisher_wait_for_it(tmp_path):
+    """The graph can show a publisher after its first messages have arrived (by seconds, on a
+    loaded machine; a busy-core CI run recorded servo/segment with no offered QoS that way). The
+    recorder keeps them until the graph shows the publisher, then makes the connection with its
+    offered QoS and writes them all, in order, with their receipt stamps. Made certain here: the
+    recorder's graph shows no publisher until all 50 messages have arrived."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from efw_ros.ros.qos import segment_qos
+    from efw_ros.ros.recorder import BagWriter, make_recorder_node
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    bag = BagWriter(tmp_path / "bag")
+    ex = SingleThreadedExecutor(context=ctx)
+    try:
+        rec = make_recorder_node(bag, ["servo/segment"], context=ctx)
+        graph = rec.get_publishers_info_by_topic
+        blind = [True]
+
+        def lagging_graph(topic):
+            return [] if blind[0] else graph(topic)
+
+        rec.get_publishers_info_by_topic = lagging_graph
+        servo = rclpy.create_node("servo_node", context=ctx)
+        pub = servo.create_publisher(Float64MultiArray, "servo/segment", segment_qos())
+        ex.add_node(rec)
+        ex.add_node(servo)
+        end = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert pub.get_subscription_count() >= 1
+        for k in range(50):
+            pub.publish(Float64MultiArray(data=[float(k)]))
+            ex.spin_once(timeout_sec=0.01)
+        end = time.monotonic() + 10
+        while len(rec._waiting.get("/servo/segment", ())) < 50 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert len(rec._waiting["/servo/segment"]) == 50 and not bag.has_topic("servo/segment")  # kept, not written
+        blind[0] = False                           # the graph shows the publisher now
+        end = time.monotonic() + 10
+        while not (bag.has_topic("servo/segment") and bag.counts["/servo/segment"] == 50) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        rec.finish()
+    finally:
+        ex.shutdown(timeout_sec=0.5)
+        rclpy.shutdown(context=ctx)
+        bag.close()
+    msgs, meta = read(tmp_path / "bag")
+    got = msgs["/servo/segment"]
+    assert [list(m.data) for _, m in got] == [[float(k)] for k in range(50)]
+    assert all(a <= b for (a, _), (b, _) in zip(got, got[1:]))
+    from_reader, from_yaml, _ = offered(tmp_path / "bag")
+    (q,) = from_reader["/servo/segment"]
+    ref = segment_qos()
+    assert (q.history.value, q.depth, q.reliability.value, q.durability.value) == \
+           (int(ref.history), ref.depth, int(ref.reliability), int(ref.durability)), q

@@ -8,7 +8,9 @@ publisher is transient-local: rosbag2's rule); before a publisher is seen, the e
 their documented profiles (``servo/segment`` reliable + transient-local, the others reliable +
 volatile) and a subscription found incompatible with a later publisher is re-created. Each topic's
 connection carries the publishers' offered QoS (``offered_qos``), so ``ros2 bag play`` republishes
-``servo/segment`` reliable + transient-local. The bag is
+``servo/segment`` reliable + transient-local; a topic's messages that arrive before the graph
+shows their publisher (it can lag by seconds on a loaded machine) wait for it and are written,
+with their receipt stamps, once the connection is made. The bag is
 closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM (any number of
 them, at any moment: ``stopping``, the nodes' own mechanism).
 """
@@ -38,7 +40,10 @@ from .qos import mesh_qos, output_qos, segment_qos
 NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
-GRAPH_WAIT_S = 1.0          # longest wait, at a topic's first message, for the graph to show its publisher
+#: messages of a topic kept while the graph does not show its publisher yet (a message can arrive
+#: before the graph's update, by seconds on a loaded machine); beyond that the topic's connection
+#: is made without the offered QoS
+WAITING_MAX = 10_000
 
 
 def _fq(topic: str) -> str:
@@ -175,6 +180,8 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             self._efw_subs: Dict[str, object] = {}
             self._efw_qos: Dict[str, tuple] = {}     # topic -> (reliable, transient_local) subscribed with
             self._efw_types: Dict[str, str] = {}
+            #: topic -> [(receipt ns, raw)]: arrived before the graph showed a publisher of it
+            self._waiting: Dict[str, list] = {}
             self._wanted = [_fq(t) for t in topics]
             for t in self._wanted:
                 if efw_name(t) is not None:      # an efw_ros topic in any namespace
@@ -192,30 +199,38 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
             clock = self.get_clock()
 
             def on_message(raw, topic=topic, msgtype=msgtype):
+                t_ns = clock.now().nanoseconds
                 if not self.bag.has_topic(topic):
-                    self.add_connection(topic, msgtype, wait_s=GRAPH_WAIT_S)
-                self.bag.write(topic, clock.now().nanoseconds, raw)
-                if on_first_message is not None and self.bag.counts[topic] == 1:
-                    on_first_message(topic)
+                    waiting = self._waiting.setdefault(topic, [])
+                    waiting.append((t_ns, raw))
+                    pubs = self.get_publishers_info_by_topic(topic)
+                    if pubs or len(waiting) >= WAITING_MAX:
+                        self.add_connection(topic, msgtype, pubs)
+                    return
+                self._write(topic, t_ns, raw)
 
             self._efw_subs[topic] = self.create_subscription(cls, topic, on_message, profile, raw=True)
             self._efw_qos[topic] = (reliable, transient_local)
 
-        def add_connection(self, topic: str, msgtype: str, wait_s: float = 0.0) -> None:
-            """The bag's connection of ``topic``, with the offered QoS of the publishers the graph
-            shows (made when the first publisher is seen or the first message arrives; for a
-            topic never published, at the end with none). ``wait_s``: a message has arrived, so
-            a publisher exists: wait up to this long for the graph to show it (a message can
-            come a little before the graph's update)."""
-            pubs = self.get_publishers_info_by_topic(topic)
-            end = time.monotonic() + wait_s
-            while not pubs and time.monotonic() < end:
-                time.sleep(0.005)
+        def _write(self, topic: str, t_ns: int, raw: bytes) -> None:
+            self.bag.write(topic, t_ns, raw)
+            if on_first_message is not None and self.bag.counts[_fq(topic)] == 1:
+                on_first_message(topic)
+
+        def add_connection(self, topic: str, msgtype: str, pubs=None) -> None:
+            """The bag's connection of ``topic``, with the offered QoS of the publishers ``pubs``
+            (default: what the graph shows now), then the messages that arrived before it. Made
+            when the graph first shows a publisher; messages that arrive before that wait for it
+            (``WAITING_MAX`` at most); for a topic never published, at the end with none."""
+            if pubs is None:
                 pubs = self.get_publishers_info_by_topic(topic)
             self.bag.add_topic(topic, msgtype, offered_qos(topic, pubs))
+            for t_ns, raw in self._waiting.pop(topic, ()):
+                self._write(topic, t_ns, raw)
 
         def finish(self) -> None:
-            """Connections for the subscribed topics that have none yet."""
+            """Connections for the subscribed topics that have none yet (messages still waiting
+            for the graph included)."""
             for topic in self._wanted:
                 if topic in self._efw_types and not self.bag.has_topic(topic):
                     self.add_connection(topic, self._efw_types[topic])
@@ -225,8 +240,8 @@ def make_recorder_node(bag: BagWriter, topics: Sequence[str], node_name: str = N
                 pubs = self.get_publishers_info_by_topic(topic)
                 msgtype = self._efw_types.get(topic)
                 if pubs and msgtype is not None and topic in self._efw_qos and not self.bag.has_topic(topic) \
-                        and all(p.node_name != "_NODE_NAME_UNKNOWN_" for p in pubs):
-                    self.add_connection(topic, msgtype)
+                        and (topic in self._waiting or all(p.node_name != "_NODE_NAME_UNKNOWN_" for p in pubs)):
+                    self.add_connection(topic, msgtype, pubs)
                 if pubs:
                     found = {p.topic_type for p in pubs}
                     if msgtype is None:

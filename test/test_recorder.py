@@ -261,7 +261,11 @@ def test_the_bag_holds_the_publishers_offered_qos(tmp_path):
     with rec, RosHarness("pub_chatter2") as h, start_node("efw_ros.ros.servo_node") as servo, \
             start_node("efw_ros.ros.wing_node", {"cache_dir": cache, "points_qos": "sensor_data"}) as wing:
         pub = h.publisher("chatter", String, QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT))
-        assert RosHarness.wait_for(lambda: "first message on /wing/points" in rec.output(), 60), \
+        # both publishers discovered by the recorder (on a busy machine the wing's clouds can
+        # reach it seconds before it has discovered the servo: a test that waited for the clouds
+        # only then stopped a recorder that had no servo/segment yet)
+        assert RosHarness.wait_for(lambda: all(f"first message on /{t}" in rec.output()
+                                               for t in ("servo/segment", "wing/points")), 60), \
             rec.output() + servo.output() + wing.output()
         assert h.wait_for_subscribers(pub, 1, 20)
         pub.publish(String(data="x"))
@@ -282,9 +286,9 @@ def test_the_bag_holds_the_publishers_offered_qos(tmp_path):
 
 
 def test_messages_that_arrive_before_the_graph_shows_their_publisher_wait_for_it(tmp_path):
-    """The graph can show a publisher after its first messages have arrived (by seconds, on a
-    loaded machine; a busy-core CI run recorded servo/segment with no offered QoS that way). The
-    recorder keeps them until the graph shows the publisher, then makes the connection with its
+    """The graph can show a publisher after its first messages have arrived (it is updated by
+    another thread; the recorder used to sleep up to 1 s in the callback, then make the connection
+    without offered QoS). The recorder keeps them until the graph shows the publisher, then makes the connection with its
     offered QoS and writes them all, in order, with their receipt stamps. Made certain here: the
     recorder's graph shows no publisher until all 50 messages have arrived."""
     import rclpy

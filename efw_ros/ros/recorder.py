@@ -9,7 +9,7 @@ their documented profiles (``servo/segment`` reliable + transient-local, the oth
 volatile) and a subscription found incompatible with a later publisher is re-created. Each topic's
 connection carries the publishers' offered QoS (``offered_qos``), so ``ros2 bag play`` republishes
 ``servo/segment`` reliable + transient-local; a topic's messages that arrive before the graph
-shows their publisher (it can lag by seconds on a loaded machine) wait for it and are written,
+shows their publisher (its update can lag on a loaded machine) wait for it and are written,
 with their receipt stamps, once the connection is made. The bag is
 closed properly (metadata.yaml, mcap summary) on ``--duration``, SIGINT or SIGTERM (any number of
 them, at any moment: ``stopping``, the nodes' own mechanism).
@@ -41,8 +41,7 @@ NODE_NAME = "efw_recorder"
 STORAGES = ("mcap", "sqlite3")
 SUBSCRIPTION_DEPTH = 1000   # keep-last depth of every subscription: room for bursts at 1 kHz
 #: messages of a topic kept while the graph does not show its publisher yet (a message can arrive
-#: before the graph's update, by seconds on a loaded machine); beyond that the topic's connection
-#: is made without the offered QoS
+#: before the graph's update); beyond that the topic's connection is made without the offered QoS
 WAITING_MAX = 10_000
 
 

@@ -74,25 +74,25 @@ class SequenceGaps:
 class Intake:
     """A subscription whose callback takes every waiting message at once (at most ``max_batch``:
     then the executor runs the node's timers before the next batch, however long the queue) and
-    counts the lost ones: ``on_messages(messages, lost)`` gets the batch, oldest first, and the
-    number of messages lost before it (``SequenceGaps``); ``lost`` is the total so far."""
+    counts the lost ones: ``on_messages(messages, infos, lost)`` gets the batch, oldest first, their
+    message infos and the number of messages lost before it (``SequenceGaps``); ``lost`` is the
+    total so far."""
 
-    def __init__(self, node, msg_type, topic: str, qos, on_messages: Callable[[list, int], None], *,
+    def __init__(self, node, msg_type, topic: str, qos, on_messages: Callable[[list, list, int], None], *,
                  raw: bool = False, gaps: Optional[SequenceGaps] = None, max_batch: Optional[int] = None):
         self._on_messages = on_messages
         self.max_batch = None if max_batch is None else max(1, int(max_batch))
         self.gaps = gaps if gaps is not None else SequenceGaps()
         self.subscription = node.create_subscription(msg_type, topic, self._callback, qos, raw=raw)
-        #: the message infos of the last batch ``take`` returned, in its order
-        self.infos: list = []
 
     @property
     def lost(self) -> int:
         return self.gaps.lost
 
-    def take(self, msg=None, info=None) -> Tuple[list, int]:
-        """(messages, lost): ``msg`` (delivered with ``info``) if given and the messages waiting
-        behind it, at most ``max_batch``, oldest first, and the number lost before them. Every
+    def take(self, msg=None, info=None) -> Tuple[list, list, int]:
+        """(messages, infos, lost): ``msg`` (delivered with ``info``) if given and the messages
+        waiting behind it, at most ``max_batch``, oldest first, their message infos, and the number
+        lost before them. Every
         message goes through here (the callback, and a node's own take between callbacks), so
         the sequence numbers see them all."""
         see = self.gaps.see
@@ -109,8 +109,7 @@ class Intake:
                 infos.append(i)
                 if room is not None and len(batch) >= room:
                     break
-        self.infos = infos
-        return batch, lost
+        return batch, infos, lost
 
     def _callback(self, msg, info):
         self._on_messages(*self.take(msg, info))

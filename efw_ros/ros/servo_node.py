@@ -186,7 +186,7 @@ class ServoNode(Node):
     def _commands(self, topic: str, handle):
         """The ``Intake`` callback of ``topic``: report the commands lost before the batch, then
         handle each command in order."""
-        def on_messages(msgs, lost):
+        def on_messages(msgs, _infos, lost):
             if lost:
                 self.health.overflow(lost)
                 self.get_logger().warning(

@@ -69,12 +69,12 @@ class SegmentSource:
     def _now(self) -> int:
         return int(self._node.get_clock().now().nanoseconds)
 
-    def _on_segments(self, msgs, lost):
+    def _on_segments(self, msgs, infos, lost):
         """Decode the segment delivered and every one waiting behind it (``ros.intake.Intake``): a
         burst is chained by one tick, never split by it. Segments lost before them (publication
         sequence numbers) are counted and warned about."""
         self._lost(lost)
-        self._decode(msgs)
+        self._decode(msgs, infos)
 
     def _lost(self, lost: int) -> None:
         if lost:
@@ -83,9 +83,8 @@ class SegmentSource:
                               "far): the modes miss them; the next one re-synchronises the servo state",
                               throttle_duration_sec=1.0)
 
-    def _decode(self, msgs):
+    def _decode(self, msgs, infos):
         n = len(self._pending)
-        infos = self._intake.infos if len(self._intake.infos) == len(msgs) else [None] * len(msgs)
         for m, info in zip(msgs, infos):
             try:
                 self._pending.append((decode_segment(m), (info or {}).get("publication_sequence_number")))
@@ -98,11 +97,11 @@ class SegmentSource:
     def take(self) -> bool:
         """Chain every segment received since the last tick, in order, exactly, including those
         still waiting in the subscription's queue; True if there was any."""
-        msgs, lost = self._intake.take()
+        msgs, infos, lost = self._intake.take()
         if lost:
             self._lost(lost)
         if msgs:
-            self._decode(msgs)
+            self._decode(msgs, infos)
         pending = self._pending
         if not pending:
             return False

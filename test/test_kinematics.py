@@ -155,9 +155,9 @@ def test_prepared_kinematics_equals_deformed_wing(side):
     nodes = np.column_stack([rng.uniform(0, 0.3, 40), rng.uniform(0, 0.5, 40)])
     shapes = rng.normal(0, 1.0, (5, 40))
     kin = WingKinematics(nodes, shapes, side)
-    for g in (0.0, 0.4, -1.2, 2.9):
+    for g in (0.0, 0.4, -1.2, 2.9, *rng.uniform(-3.2, 3.2, 200)):
         eta = rng.normal(0, 0.01, 5)
-        cloud = kin.update(eta, g)
+        cloud = kin.update(eta, float(g))
         xyz, w = deformed_wing(nodes, shapes, eta, g, side=side)
         ref = np.column_stack([xyz, w]).astype("<f4")
         assert cloud.dtype == np.dtype("<f4") and cloud.shape == (40, 4)

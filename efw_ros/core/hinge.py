@@ -89,8 +89,12 @@ class HingeLoads:
         # rows Q = [p, Γ, c]: Qη, Qη̇ and Qη̈ = (QΓ)γ̈ − (Q∘d)η̇ − (Q∘k)η (Eq. 15) from two products
         q = np.vstack([pz, gim, pry])
         object.__setattr__(self, "_qg_list", (q @ gim).tolist())
-        object.__setattr__(self, "_e_eta", np.vstack([q, -q * k]))
-        object.__setattr__(self, "_e_eta_dot", np.vstack([q, -q * d]))
+        # the seven sums of the body wrench from the stacked modal state [η; η̇] in one product:
+        # Σp η, Σc η, Σp η̇, Σc η̇ and, for Q = p, Γ, c, the elastic part of Qη̈: −(Q∘k)η − (Q∘d)η̇
+        z = np.zeros(n)
+        object.__setattr__(self, "_e_state", np.vstack([
+            np.concatenate([pz, z]), np.concatenate([pry, z]), np.concatenate([z, pz]), np.concatenate([z, pry]),
+            np.hstack([-q * k, -q * d])]))
         # M_h alone: (I − ΣΓ²) γ̈ + Σ Γ_r ω_r² η_r + Σ Γ_r 2ζ_rω_r η̇_r
         object.__setattr__(self, "_mh", (scal["inertia_hinge"] - float(gim @ gim), gim * k, gim * d))
 
@@ -140,35 +144,39 @@ class HingeLoads:
         """I_xx γ̈ [N·m]: the hinge moment of the same wing made rigid."""
         return self.inertia_hinge * np.asarray(gamma_ddot)
 
-    def _body(self, gd, gdd, xe, xd):
-        """Body-axis components from γ̇, γ̈ (floats or arrays) and the products xe = E_η η,
-        xd = E_η̇ η̇ (lists of floats or arrays of rows)."""
+    def _body(self, gd, gdd, x):
+        """Body-axis components from γ̇, γ̈ (floats or arrays) and the seven sums x = E [η; η̇]
+        (a list of floats, or an array of rows)."""
         qp, qg, qc = self._qg_list
-        acc_p, acc_g, acc_c = qp * gdd + xe[3] + xd[3], qg * gdd + xe[4] + xd[4], qc * gdd + xe[5] + xd[5]
+        pe, ce, pd, cd = x[0], x[1], x[2], x[3]
+        acc_p, acc_g, acc_c = qp * gdd + x[4], qg * gdd + x[5], qc * gdd + x[6]
         gd2 = gd * gd
         sy, pxy = self.static_moment, self.product_xy
         return (0.0 * gdd,
-                sy * gd2 - gdd * xe[0] - 2.0 * gd * xd[0],
-                acc_p - sy * gdd - gd2 * xe[0],
+                sy * gd2 - gdd * pe - 2.0 * gd * pd,
+                acc_p - sy * gdd - gd2 * pe,
                 self.inertia_hinge * gdd - acc_g,
-                -acc_c - pxy * gdd + gd2 * xe[2],
-                -pxy * gd2 - gdd * xe[2] - 2.0 * gd * xd[2])
+                -acc_c - pxy * gdd + gd2 * ce,
+                -pxy * gd2 - gdd * ce - 2.0 * gd * cd)
 
     def _one_instant(self, gamma, eta, eta_dot) -> bool:
         return (isinstance(gamma, _SCALARS) and isinstance(eta, np.ndarray) and eta.ndim == 1
                 and isinstance(eta_dot, np.ndarray))
 
+    def _sums(self, eta, eta_dot) -> np.ndarray:
+        eta = np.asarray(eta, dtype=float).reshape(self.n_modes, -1)
+        eta_dot = np.asarray(eta_dot, dtype=float).reshape(self.n_modes, -1)
+        return self._e_state @ np.vstack([eta, eta_dot])
+
     def wrench_body(self, gamma_dot, gamma_ddot, eta, eta_dot) -> np.ndarray:
         """[F_X, F_Y, F_Z, M_X, M_Y, M_Z] in the body axes B (module docstring) [N, N·m]:
         shape (6,) for scalars, (6, n_t) for arrays (η, η̇ of shape (n_modes, n_t))."""
         if self._one_instant(gamma_ddot, eta, eta_dot):
-            return np.array(self._body(float(gamma_dot), float(gamma_ddot), (self._e_eta @ eta).tolist(),
-                                       (self._e_eta_dot @ eta_dot).tolist()))
+            return np.array(self._body(float(gamma_dot), float(gamma_ddot),
+                                       (self._e_state @ np.concatenate([eta, eta_dot])).tolist()))
         gdd = np.atleast_1d(np.asarray(gamma_ddot, dtype=float))
         gd = np.atleast_1d(np.asarray(gamma_dot, dtype=float)) + 0.0 * gdd
-        eta = np.asarray(eta, dtype=float).reshape(self.n_modes, -1)
-        eta_dot = np.asarray(eta_dot, dtype=float).reshape(self.n_modes, -1)
-        return np.vstack(self._body(gd, gdd, self._e_eta @ eta, self._e_eta_dot @ eta_dot))
+        return np.vstack(self._body(gd, gdd, self._sums(eta, eta_dot)))
 
     def wrench(self, gamma, gamma_dot, gamma_ddot, eta, eta_dot) -> np.ndarray:
         """[F_x, F_y, F_z, M_x, M_y, M_z]: the force [N] and moment about the hinge [N·m] the hinge
@@ -176,13 +184,19 @@ class HingeLoads:
         Scalars (one instant of a timeline ``State``: γ, γ̇, γ̈ floats, η, η̇ arrays (n_modes,))
         give shape (6,); arrays (n_t,) with η, η̇ (n_modes, n_t) give (6, n_t)."""
         if self._one_instant(gamma, eta, eta_dot):      # one instant: the cheap path
-            fx, fy, fz, mx, my, mz = self._body(float(gamma_dot), float(gamma_ddot), (self._e_eta @ eta).tolist(),
-                                                (self._e_eta_dot @ eta_dot).tolist())
-            c, s = math.cos(gamma), math.sin(gamma)
-            return np.array([fx, c * fy - s * fz, s * fy + c * fz, mx, c * my - s * mz, s * my + c * mz])
+            return np.array(self.wrench_of_state(float(gamma), float(gamma_dot), float(gamma_ddot),
+                                                 np.concatenate([eta, eta_dot])))
         b = self.wrench_body(gamma_dot, gamma_ddot, eta, eta_dot)
         c, s = np.cos(gamma), np.sin(gamma)
         return np.array([b[0], c * b[1] - s * b[2], s * b[1] + c * b[2], b[3], c * b[4] - s * b[5], s * b[4] + c * b[5]])
+
+    def wrench_of_state(self, gamma: float, gamma_dot: float, gamma_ddot: float, modal) -> tuple:
+        """``wrench`` at one instant from floats γ, γ̇, γ̈ and the stacked modal state ``modal`` =
+        [η; η̇] (2·n_modes,: a timeline row vector's tail): the six components as floats, from one
+        product (wing_node's per-sample path)."""
+        fx, fy, fz, mx, my, mz = self._body(gamma_dot, gamma_ddot, (self._e_state @ modal).tolist())
+        c, s = math.cos(gamma), math.sin(gamma)
+        return fx, c * fy - s * fz, s * fy + c * fz, mx, c * my - s * mz, s * my + c * mz
 
 
 def hinge_power(hinge_moment, gamma_dot):

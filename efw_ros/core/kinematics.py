@@ -21,6 +21,8 @@ A mirror maps a force (a vector) to (F_x, −F_y, F_z) and a moment (a pseudovec
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InputError
@@ -115,7 +117,11 @@ class WingKinematics:
     ``update(eta, gamma)`` fills ``cloud``, a (n_nodes, 4) little-endian float32 array of
     x, y, z, w (the ``wing/points`` layout; x = −x_aft is set once), and ``w`` (float64, z_E of
     Eq. 61), and returns ``cloud``. The arrays are overwritten by the next update. ``cloud``
-    may be given (e.g. a message template's field, so the update writes the message in place)."""
+    may be given (e.g. a message template's field, so the update writes the message in place).
+
+    Per sample: w = η Φ (one product), then Eq. 62's rotation of (w, ∓y) as one 2×2 product, and
+    one cast copy of y, z, w into the float32 cloud: three array operations (a 100 Hz node pays
+    mostly for the number of them, each starting from cold caches: docs/nodes.md "Performance")."""
 
     def __init__(self, nodes, shapes, side: str = "right", cloud: np.ndarray = None):
         nodes = np.asarray(nodes, dtype=float)
@@ -126,44 +132,39 @@ class WingKinematics:
             raise InputError("shapes", f"expected shape (n_modes, {nodes.shape[0]}), got {shapes.shape}")
         n = nodes.shape[0]
         self.side = require_side(side)
-        self._right = side == "right"
+        self._sign = side_sign(side)
         self._shapes = np.ascontiguousarray(shapes)
-        self._y = np.ascontiguousarray(nodes[:, 1])
         if cloud is None:
             cloud = np.zeros((n, 4), dtype="<f4")
         elif cloud.shape != (n, 4) or cloud.dtype != np.dtype("<f4"):
             raise InputError("cloud", f"expected a ({n}, 4) <f4 array, got {cloud.shape} {cloud.dtype}")
         self.cloud = cloud
         self.cloud[:, 0] = -nodes[:, 0]
-        # rows y, z, w in float64, contiguous: the arithmetic runs on contiguous arrays and the
-        # float32 cloud is written by one cast copy (a ufunc writing a strided float32 column
-        # with a cast costs several times the arithmetic)
-        self._rows = np.zeros((3, n))
+        # float64 rows [y, z, w, ∓y], contiguous: rows 2–3 (w, ∓y) are the rotation's input, rows
+        # 0–1 (y, z) its output, rows 0–2 the cloud's y, z, w (one cast copy; a ufunc writing a
+        # strided float32 column with a cast costs several times the arithmetic)
+        self._rows = np.zeros((4, n))
         self.w = self._rows[2]
-        self._y_signed = self._y * (-1.0 if self._right else 1.0)   # −y for the right wing: exact
-        self._a = np.empty(n)
-        self._b = np.empty(n)
+        self._rows[3] = nodes[:, 1] * -self._sign        # −y for the right wing (negation is exact)
+        self._rot = np.zeros((2, 2))
 
     @property
     def n_nodes(self) -> int:
-        return int(self._y.shape[0])
+        return int(self._rows.shape[1])
+
+    @property
+    def n_modes(self) -> int:
+        return int(self._shapes.shape[0])
 
     def update(self, eta, gamma: float) -> np.ndarray:
         """x, y, z, w of the nodes at modal state ``eta`` (n_modes,) and flap angle ``gamma``."""
-        rows, w, a, b, y = self._rows, self.w, self._a, self._b, self._y
-        np.dot(eta, self._shapes, out=w)                       # Eq. 61
-        c = np.cos(gamma)
-        s = np.sin(gamma)
-        # Eq. 62, as deformed_positions: ∓(y cos γ + w sin γ), computed as (∓y) cos γ ∓ w sin γ
-        # (negation is exact: the same bits)
-        np.multiply(self._y_signed, c, out=a)
-        np.multiply(w, s, out=b)
-        if self._right:
-            np.subtract(a, b, out=rows[0])
-        else:
-            np.add(a, b, out=rows[0])
-        np.multiply(w, c, out=a)
-        np.multiply(y, s, out=b)
-        np.subtract(a, b, out=rows[1])                         # w cos γ − y sin γ
-        self.cloud[:, 1:] = rows.T                             # y, z, w into the float32 cloud
+        rows, rot = self._rows, self._rot
+        np.dot(eta, self._shapes, out=self.w)                   # Eq. 61
+        c, s = math.cos(gamma), math.sin(gamma)
+        # Eq. 62 in REP 103, as deformed_positions: y = ∓(y cos γ + w sin γ) = (∓y) cos γ ∓ w sin γ,
+        # z = w cos γ − y sin γ = w cos γ + (∓y)(±sin γ): [y; z] = [[∓s, c], [c, ±s]] [w; ∓y]
+        ss = self._sign * s
+        rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1] = -ss, c, c, ss
+        np.dot(rot, rows[2:], out=rows[:2])
+        self.cloud[:, 1:] = rows[:3].T                          # y, z, w into the float32 cloud
         return self.cloud

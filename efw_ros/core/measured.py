@@ -214,18 +214,23 @@ class JointStateFollower:
         """True if ``t_ns`` lies on a complete interval of the kept history."""
         return self._index(require_ns("t_ns", t_ns)) >= 0
 
+    def rows_at(self, t_ns: int):
+        """Rows γ, γ̇, γ̈, η, η̇ (3+2n,) at one Python int ``t_ns``, None if not covered: ``state``'s
+        one-instant path without the State (wing_node's per-sample path)."""
+        k = self._index(t_ns)
+        if k < 0:
+            return None
+        iv = self._intervals[k]
+        return iv.evaluate_one((t_ns - iv.t0_ns) * NS)
+
     def state(self, t_ns):
         """γ, γ̇, γ̈ (the interpolant), η, η̇ at ``t_ns``: an integer → ``State`` or None if not
         covered; an integer array → ``State`` of arrays, InputError if an instant is not covered."""
         n = self.n_modes
         if isinstance(t_ns, (int, np.integer)) and not isinstance(t_ns, (bool, np.bool_)):
             t = int(t_ns)
-            k = self._index(t)
-            if k < 0:
-                return None
-            iv = self._intervals[k]
-            y = iv.evaluate_one((t - iv.t0_ns) * NS)
-            return State(t, float(y[0]), float(y[1]), float(y[2]), y[3:3 + n], y[3 + n:])
+            y = self.rows_at(t)
+            return None if y is None else State(t, float(y[0]), float(y[1]), float(y[2]), y[3:3 + n], y[3 + n:])
         t = np.asarray(t_ns)
         if t.ndim != 1 or not (np.issubdtype(t.dtype, np.integer) or t.size == 0):
             raise InputError("t_ns", f"expected integer nanoseconds (scalar or 1-D), got {t.dtype} {t.shape}")

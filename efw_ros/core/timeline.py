@@ -265,14 +265,19 @@ class Timeline:
         """The state at ``t_ns`` (an integer or an integer array, any order, past segments too)."""
         if isinstance(t_ns, (int, np.integer)) and not isinstance(t_ns, (bool, np.bool_)):
             t = int(t_ns)
-            seg = self._segments[self._index(t)]
-            y = seg.response.evaluate_one((t - seg.t0_ns) * NS)
+            y = self.rows_at(t)
             n = self.n_modes
             return State(t, float(y[ROW_GAMMA]), float(y[ROW_GAMMA_DOT]), float(y[ROW_GAMMA_DDOT]),
                          y[3:3 + n], y[3 + n:])
         y, t = self.evaluate(t_ns)
         n = self.n_modes
         return State(t, y[ROW_GAMMA], y[ROW_GAMMA_DOT], y[ROW_GAMMA_DDOT], y[3:3 + n], y[3 + n:])
+
+    def rows_at(self, t_ns: int) -> np.ndarray:
+        """Rows γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n (3+2n,) at one Python int ``t_ns``: ``state``'s
+        one-instant path without the State (a node's per-sample path; a new array each call)."""
+        seg = self._segments[self._index(t_ns)]
+        return seg.response.evaluate_one((t_ns - seg.t0_ns) * NS)
 
     def evaluate(self, t_ns):
         """(rows γ, γ̇, γ̈, η_1..η_n, η̇_1..η̇_n of shape (3+2n, n_t), the int64 times)."""

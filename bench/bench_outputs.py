@@ -26,6 +26,7 @@ import timeit
 from pathlib import Path
 
 import _rosenv  # noqa: E402,F401  (sys.path, ROS environment: before rclpy)
+import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
@@ -58,21 +59,26 @@ def in_process(cache_dir):
                                      color_range=default_color_range(model), elements=quad_elements(model))
         by_type = {type(o).__name__: o for o in outs.outputs}
         t = 1_234_567_890
-        st = tl.state(t)
-        s = outs.publish(t, st)            # fills the shared sample
-        rows = [("Timeline.state (one instant, for scale)", per_call_us(lambda: tl.state(t), 3000))]
+        s = outs.publish(t, tl.rows_at(t))  # fills the shared sample
+        rows = [("Timeline.rows_at (one instant, the state)", per_call_us(lambda: tl.rows_at(t), 3000))]
         kin = outs.kinematics
         rows.append(("kinematics (WingKinematics.update)", per_call_us(lambda: kin.update(s.eta, s.gamma), 5000)))
         rows.append(("wing/points (template: copy + publish)", per_call_us(lambda: by_type["CloudOutput"].publish(s), 5000)))
         rows.append(("wing/modal_state (template)", per_call_us(lambda: by_type["ModalStateOutput"].publish(s), 5000)))
-        rows.append(("wing/hinge_wrench (HingeLoads.wrench + template)",
+        rows.append(("wing/hinge_wrench (template: copy + publish)",
                      per_call_us(lambda: by_type["WrenchOutput"].publish(s), 5000)))
         mesh = by_type["MeshOutput"]
         mesh_us = per_call_us(lambda: mesh.publish(s), 300)
         rows.append(("wing/mesh (2250 vertices, template)", mesh_us))
         mesh.every = 10 ** 9                # not due at t: the sample without the mesh
         rows.append(("a sample without the mesh: state + kinematics + three outputs",
-                     per_call_us(lambda: outs.publish(t, tl.state(t)), 3000)))
+                     per_call_us(lambda: outs.publish(t, tl.rows_at(t)), 3000)))
+        ts = t + 10_000_000 * np.arange(16, dtype=np.int64)
+        rows.append(("a block of 16 samples (Timeline.evaluate + WingSampler.block), per sample",
+                     per_call_us(lambda: outs.sampler.block(ts, tl.evaluate(ts)[0]), 300) / 16))
+        block = outs.sampler.block(ts, tl.evaluate(ts)[0])
+        rows.append(("a sample from a block: three outputs (publish_block)",
+                     per_call_us(lambda: outs.publish_block(block, 3), 3000)))
         # the same messages built the normal way and published as objects
         pubs = {k: node.create_publisher(c, f"bench_object/{k}", output_qos())
                 for k, c in (("points", PointCloud2), ("modal", JointState), ("wrench", WrenchStamped),

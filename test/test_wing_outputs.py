@@ -21,6 +21,8 @@ from efw_ros.core.model_sources import wing_modal_model
 from efw_ros.core.surface import diverging_colors, quad_elements, triangle_indices
 from efw_ros.interfaces.wire import cloud_array, decode_segment, stamp_ns
 
+F32 = 2.0 ** -23  # float32 spacing relative to the value
+
 SEGMENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STALE_NS = 100_000_000      # a sample may reflect the previous segment this long after a t0 (test_wing_node)
 
@@ -114,8 +116,10 @@ def test_wrench_and_mesh_from_the_running_node(model, cache_dir):
 def test_left_wing_is_the_mirror_of_the_right_in_the_running_nodes(model, cache_dir):
     """One servo, two wings (namespaces /right and /left, the servo's segments by absolute name),
     under sim time so both stamp the same grid: at every common stamp the left cloud is the right
-    one mirrored (y → −y) bit for bit, the mesh too (its winding reversed), and the wrench is the
-    right one times (1, −1, 1, −1, 1, −1)."""
+    one mirrored (y → −y), the mesh too (its winding reversed), and the wrench is the right one
+    times (1, −1, 1, −1, 1, −1). To float32 rounding, not bit for bit: each node evaluates a stamp
+    alone or in a block of upcoming stamps (``core.samples``) depending on when the segments
+    reached it, and the two evaluations round differently (1e-16 relative)."""
     ros = RosHarness("mirror_test")
     clock = ClockDriver(ros)
     servo = start_node("efw_ros.ros.servo_node", {"use_sim_time": True})
@@ -151,7 +155,7 @@ def test_left_wing_is_the_mirror_of_the_right_in_the_running_nodes(model, cache_
         moved = 0
         for ts in common:
             r, lft = cloud_array(got["right"]["points"][ts]), cloud_array(got["left"]["points"][ts])
-            assert np.array_equal(lft, r * mirror4)
+            assert np.all(np.abs(lft - r * mirror4) <= F32 * np.abs(r))   # float32 rounding (see docstring)
             moved += np.abs(r[:, 3]).max() > 1e-3
             assert got["left"]["points"][ts].header.frame_id == "left_hinge"
         assert moved >= 30
@@ -161,14 +165,15 @@ def test_left_wing_is_the_mirror_of_the_right_in_the_running_nodes(model, cache_
             a, b = (np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
                               m.wrench.torque.y, m.wrench.torque.z]) for m in (got["right"]["wrench"][ts],
                                                                                 got["left"]["wrench"][ts]))
-            assert np.array_equal(b, a * wrench_mirror("left"))
+            np.testing.assert_allclose(b, a * wrench_mirror("left"), rtol=1e-12, atol=1e-14)
         mc = sorted(set(got["right"]["mesh"]) & set(got["left"]["mesh"]))
         assert len(mc) >= 12
         for ts in mc:
             (vr, cr), (vl, cl) = (_marker_arrays(got[s]["mesh"][ts]) for s in ("right", "left"))
             vr, vl, cr, cl = vr.reshape(-1, 3, 3), vl.reshape(-1, 3, 3), cr.reshape(-1, 3, 4), cl.reshape(-1, 3, 4)
-            assert np.array_equal(vl, vr[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0]))
-            assert np.array_equal(cl, cr[:, [0, 2, 1]])
+            ref = vr[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])
+            assert np.all(np.abs(vl - ref) <= F32 * np.abs(ref))
+            np.testing.assert_allclose(cl, cr[:, [0, 2, 1]], rtol=0, atol=1e-6)
         for p in wings.values():
             assert "Traceback" not in p.output()
     finally:

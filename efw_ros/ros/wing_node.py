@@ -39,6 +39,10 @@ from .wing_outputs import WingOutputs
 from .wing_sources import SEGMENTS, JointStateSource, SegmentSource, max_gap_ns, require_input
 
 NODE_NAME = "wing_node"
+#: input segments: while the timeline does not change, the samples of the next LOOKAHEAD_S (at
+#: most MAX_BLOCK stamps) are evaluated together (``core.samples``; docs/nodes.md "Performance")
+LOOKAHEAD_S = 0.2
+MAX_BLOCK = 16
 
 
 class WingNode(Node):
@@ -117,7 +121,8 @@ class WingNode(Node):
         self._outputs = WingOutputs.for_model(
             self, model, frame_id=p["frame_id"], side=side, points_qos=points_qos, state_qos=output_qos("reliable"),
             mesh_qos=mesh_qos(p["points_qos"]), period_ns=period_ns, mesh_every=mesh_every, color_range=color_range,
-            elements=elements, log=log.warning)
+            elements=elements, log=log.warning,
+            max_block=min(MAX_BLOCK, int(LOOKAHEAD_S * p["publish_rate_hz"])) if source == SEGMENTS else 1)
         self._health = WingHealth(period_ns, float(model.omega[0]), wing_span(model.nodes), due_after_ns=self._delay_ns,
                                   input=source)
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
@@ -143,6 +148,7 @@ class WingNode(Node):
         ``Timeline.clock_jumped_back``; joint states: a restart at rest) and the grid restarts."""
         now = int(self.get_clock().now().nanoseconds)
         if now < self._last_ns:
+            self._outputs.lookahead.changed()
             self._source.clock_jumped_back(now, self._last_ns)
             self._grid.restart(now)  # stamps from now on, each evaluated publish_delay_ms after it
             self._last_ns = now
@@ -161,26 +167,44 @@ class WingNode(Node):
         now = self._check_clock()
         if src.take():  # the clock after taking (a late joiner's quiet period counts from the take)
             now = int(self.get_clock().now().nanoseconds)
+            self._outputs.lookahead.changed()
         if not src.ready(now):
             return
         self._last_ns = now
         anchor = src.take_grid_restart()
         if anchor is not None:
             self._grid.restart(anchor)
-        outputs, health = self._outputs, self._health
+        health = self._health
         for t in self._grid.due(src.horizon(now)):  # stamps publish_delay_ms old (and covered by the samples)
             try:
-                st = src.state(t)
+                s = self._publish(t)
             except InputError as exc:  # older than the kept history: nothing to publish
                 if self._published:
                     health.unpublished()
                     self.get_logger().warning(f"sample at {t} ns not published: {exc}", throttle_duration_sec=1.0)
                 continue
-            if st is None:  # not covered by the joint_states samples (before the first, across a gap)
+            if s is None:  # not covered by the joint_states samples (before the first, across a gap)
                 continue
             self._published = True
-            s = outputs.publish(t, st)
             health.sample(now - t, s.gamma_dot, s.peak_abs_w)
+
+    def _publish(self, t: int):
+        """Publish the sample at stamp t: a row of the current block, else of a new block of the
+        next stamps (``core.samples.Lookahead``: the timeline has not changed for a while), else t
+        alone. None if the input does not cover t; InputError if t is older than the history."""
+        outputs = self._outputs
+        la = outputs.lookahead
+        j = la.index(t)
+        if j < 0:
+            ts = la.stamps_from(t)
+            if ts is not None:
+                la.set(outputs.sampler.block(ts, self._source.rows_many(ts)))
+                j = 0
+        la.served()
+        if j >= 0:
+            return outputs.publish_block(la.block, j)
+        rows = self._source.rows(t)
+        return None if rows is None else outputs.publish(t, rows)
 
     def _publish_diagnostics(self):
         r = self._health.report()

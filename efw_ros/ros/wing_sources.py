@@ -8,8 +8,11 @@ the input (docs/nodes.md "The two inputs"):
 - ``ready(now)``: something to publish from (segments: the first ones and the start-up quiet
   period of a late joiner's history);
 - ``horizon(now)``: the newest stamp that may be evaluated now;
-- ``state(t)``: the ``timeline.State`` at stamp t, None where the input does not cover t (the
-  sample is skipped), InputError where it cannot be evaluated (older than the kept history);
+- ``rows(t)``: the rows γ, γ̇, γ̈, η, η̇ at stamp t (``Timeline.rows_at``), None where the input
+  does not cover t (the sample is skipped), InputError where it cannot be evaluated (older than
+  the kept history);
+- segments only, ``rows_many(ts)``: the rows at the stamps ts at once (wing_node's blocks of
+  upcoming samples, ``core.samples``);
 - ``clock_jumped_back(now, last)``: the node clock went back from ``last`` to ``now``;
 - ``take_grid_restart()``: a stamp to re-anchor the publication grid at (the input's clock went
   back), else None.
@@ -154,8 +157,12 @@ class SegmentSource:
     def horizon(self, now: int) -> int:
         return now - self._delay
 
-    def state(self, t: int):
-        return self.follower.timeline.state(t)
+    def rows(self, t: int):
+        return self.follower.timeline.rows_at(t)
+
+    def rows_many(self, t_ns):
+        """The rows at the stamps ``t_ns`` (K,) int64, (3+2n, K): a block (``core.samples``)."""
+        return self.follower.timeline.evaluate(t_ns)[0]
 
     def clock_jumped_back(self, now: int, last: int) -> None:
         """``Timeline.clock_jumped_back`` decides (the history's state there until the servo's
@@ -268,8 +275,8 @@ class JointStateSource:
     def horizon(self, now: int) -> int:
         return min(self.follower.end_ns, now - self._delay)
 
-    def state(self, t: int):
-        return self.follower.state(t)
+    def rows(self, t: int):
+        return self.follower.rows_at(t)
 
     def clock_jumped_back(self, now: int, last: int) -> None:
         """The node clock went back: the samples before are another run; the modes restart at

@@ -12,6 +12,12 @@
    finalisation resets Python-level handlers to SIG_DFL and a signal during the interpreter's
    and Fast DDS's tear-down would end the process with -2 or -15.
 
+A Python-level handler runs only when the main thread runs Python code, and a spinning node's
+main thread sleeps in the executor's wait. ``SignalWake`` wakes it: Python's C-level handler
+writes each signal's number to a pipe (``signal.set_wakeup_fd``), and a thread blocked reading
+the pipe calls ``wake`` (a guard condition's trigger), so the wait returns and the flag is seen
+at once. The spin loop then needs no timeout (``runner.spin_until_stopped``).
+
 Only the interpreter's own start (before ``efw_ros`` is imported, ~0.1 s) keeps the defaults."""
 from __future__ import annotations
 
@@ -85,3 +91,42 @@ def ignore_signals() -> None:
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM has arrived (after ``install_stop_handlers``)."""
     return _STOP[0]
+
+
+class SignalWake:
+    """While open (a context manager; main thread only): each SIGINT/SIGTERM also calls ``wake()``
+    from a helper thread, at once (module docstring). ``wake`` must be thread-safe (an rclpy
+    GuardCondition's ``trigger``). Closing restores the previous wakeup fd and ends the thread."""
+
+    def __init__(self, wake):
+        self._wake = wake
+        self._r = self._w = -1
+        self._previous = -1
+        self._thread = None
+
+    def __enter__(self) -> "SignalWake":
+        self._r, self._w = os.pipe()
+        os.set_blocking(self._w, False)         # set_wakeup_fd needs a non-blocking fd
+        self._previous = signal.set_wakeup_fd(self._w, warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._run, name="efw_signal_wake", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while True:
+            try:
+                data = os.read(self._r, 64)
+            except OSError:
+                return
+            if not data:                        # the write end closed: __exit__
+                return
+            try:
+                self._wake()
+            except Exception:                   # the guard is gone (shutting down): nothing to wake
+                return
+
+    def __exit__(self, *exc) -> None:
+        signal.set_wakeup_fd(self._previous)
+        os.close(self._w)
+        self._thread.join(timeout=1.0)
+        os.close(self._r)

@@ -5,8 +5,11 @@ parameters or ROS arguments, and shut down cleanly.
 Signals (``stopping``): ``rclpy.init`` is called with ``SignalHandlerOptions.NO`` and
 ``install_stop_handlers`` makes SIGINT and SIGTERM only set a stop flag, so one or several signals
 at any spacing, during start-up (node construction), spinning or shut-down (``destroy_node``) all
-end in the same orderly exit: the spin loop (or a body polling ``stop_requested``) returns within
-``SPIN_PERIOD``, the node is destroyed, the context shut down, then ``ignore_signals``."""
+end in the same orderly exit: the spin loop returns at once (``stopping.SignalWake`` wakes the
+executor; a body polling ``stop_requested`` returns within its own period), the node is
+destroyed, the context shut down, then ``ignore_signals``. The spin has no timeout: a timeout
+makes rclpy build and destroy a timer for every wake-up, which cost a 100 Hz wing_node about 1 %
+of a core (docs/nodes.md "Performance")."""
 from __future__ import annotations
 
 import sys
@@ -18,21 +21,21 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.errors import InputError
-from ..stopping import ignore_signals, install_stop_handlers, stop_requested
+from ..stopping import SignalWake, ignore_signals, install_stop_handlers, stop_requested
 from .parameters import check_overrides
 
-#: longest wait of the spin loop [s]: a signal is acted on within this time
-SPIN_PERIOD = 0.05
 
 def spin_until_stopped(node, executor=None) -> None:
-    """Spin ``node`` until a signal sets the stop flag or its context is shut down."""
+    """Spin ``node`` until a signal sets the stop flag or its context is shut down; a signal
+    wakes the executor (``Executor.wake``, its own guard condition: ``stopping.SignalWake``)."""
     own = executor is None
     if own:
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
     try:
-        while not stop_requested() and node.context.ok():
-            executor.spin_once(timeout_sec=SPIN_PERIOD)
+        with SignalWake(executor.wake):
+            while not stop_requested() and node.context.ok():
+                executor.spin_once()
     finally:
         if own:
             executor.shutdown(timeout_sec=0.5)

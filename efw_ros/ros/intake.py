@@ -27,11 +27,16 @@ def take_pending(subscription, with_info: bool = False) -> Iterator[object]:
     the subscription is raw), without waiting for more; ``with_info``: (message, message info)
     pairs (rmw's info dict: 'publication_sequence_number', 'source_timestamp', ...)."""
     while True:
-        with subscription.handle:
-            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        taken = _take_one(subscription)
         if taken is None:
             return
         yield taken if with_info else taken[0]
+
+
+def _take_one(subscription):
+    """(message, message info) of the oldest message waiting in ``subscription``'s queue, or None."""
+    with subscription.handle:
+        return subscription.handle.take_message(subscription.msg_type, subscription.raw)
 
 
 class SequenceGaps:
@@ -95,6 +100,11 @@ class Intake:
         lost before them. Every
         message goes through here (the callback, and a node's own take between callbacks), so
         the sequence numbers see them all."""
+        if msg is None:       # a node's own take between callbacks: most often nothing waits
+            first = _take_one(self.subscription)
+            if first is None:
+                return [], [], 0
+            msg, info = first
         see = self.gaps.see
         batch, lost, infos = [], 0, []
         if msg is not None:

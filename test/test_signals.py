@@ -211,3 +211,25 @@ def test_the_stop_handler_survives_a_signal_storm():
         child.kill()
     assert child.returncode == 0, (child.returncode, sent, out[-2000:])
     assert "alive True" in out and "Traceback" not in out, out[-2000:]
+
+
+def test_signal_wake_calls_wake_from_its_thread_at_once():
+    """stopping.SignalWake: a signal (with a Python handler installed) reaches ``wake`` through
+    the wakeup pipe and the helper thread even while the main thread is blocked in C (here:
+    waiting on a lock), which is where a spinning node sleeps; closing restores the previous
+    wakeup fd and ends the thread."""
+    import os
+    import threading
+
+    from efw_ros.stopping import SignalWake
+    woke = threading.Event()
+    old = signal.signal(signal.SIGUSR1, lambda *_: None)
+    try:
+        with SignalWake(woke.set) as sw:
+            os.kill(os.getpid(), signal.SIGUSR1)
+            assert woke.wait(2.0)                      # blocked in C, as in rcl_wait
+            thread = sw._thread
+        assert not thread.is_alive()
+        assert signal.set_wakeup_fd(-1) == -1          # the previous (none) was restored
+    finally:
+        signal.signal(signal.SIGUSR1, old)

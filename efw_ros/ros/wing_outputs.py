@@ -13,8 +13,8 @@ ways, and every output publishes from that one ``WingSample``:
 
 The outputs:
 
-- ``CloudOutput``: ``wing/points`` (the kinematics write straight into its pre-serialised
-  PointCloud2);
+- ``CloudOutput``: ``wing/points`` (the single-sample kinematics write straight into its
+  pre-serialised PointCloud2, a block's row is copied in);
 - ``ModalStateOutput``: ``wing/modal_state`` (η, η̇);
 - ``WrenchOutput``: ``wing/hinge_wrench``, the hinge's wrench on the wing about the hinge point
   (``core.hinge``) times the side's mirror factors;
@@ -63,8 +63,8 @@ class WingSample:
 
 
 class CloudOutput:
-    """``wing/points``; ``data`` is the template's (n, 4) float32 field, which the kinematics fill
-    in place (``WingKinematics(cloud=data)``: no copy)."""
+    """``wing/points``; ``data`` is the template's (n, 4) float32 field, which the single-sample
+    kinematics fill in place (``WingKinematics(cloud=data)``: no copy); a block's row is copied."""
 
     def __init__(self, node, frame_id: str, n_nodes: int, qos):
         self._tpl = point_cloud_template(frame_id, n_nodes)

@@ -8,8 +8,8 @@ operations for all K, what each sample publishes: the cloud (``kinematics.deform
 mirror factors) and the peak |w| the diagnostics track. A node publishing at 100 Hz pays mostly
 for the number of array operations per tick, each from cold caches (docs/nodes.md
 "Performance"), so a block of 16 samples costs about as much as three single ones. The node
-drops the block when its timeline changes (``ros.wing_outputs.Lookahead``); the single-sample
-path (``kinematics.WingKinematics``) serves the samples right after a change.
+drops the block when its timeline changes (``Lookahead``, below); the single-sample path
+(``kinematics.WingKinematics``) serves the samples right after a change.
 
 Pure numpy: no ROS.
 """
@@ -55,7 +55,7 @@ class WingSampler:
             raise InputError("shapes", f"expected shape (n_modes, {self.nodes.shape[0]}), got {self.shapes.shape}")
         self.side = require_side(side)
         self.loads = loads
-        self._mirror = wrench_mirror(side)[:, None]
+        self.mirror = wrench_mirror(side)        # factors of [F; M] for this side
 
     @property
     def n_modes(self) -> int:
@@ -76,7 +76,7 @@ class WingSampler:
         cloud[..., 3] = w
         wrench = None
         if self.loads is not None:
-            wrench = np.ascontiguousarray((self.loads.wrench(g, gd, gdd, eta, eta_dot) * self._mirror).T)
+            wrench = np.ascontiguousarray((self.loads.wrench(g, gd, gdd, eta, eta_dot) * self.mirror[:, None]).T)
         peak = np.abs(w).max(axis=1).tolist()
         return SampleBlock(t, g.tolist(), gd.tolist(), gdd.tolist(), eta, eta_dot, cloud, w, wrench, peak)
 

@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import Marker
 
 from ..core.hinge import COMPONENTS, HingeLoads
-from ..core.kinematics import WingKinematics, wrench_mirror
+from ..core.kinematics import WingKinematics
 from ..core.samples import Lookahead, SampleBlock, WingSampler
 from ..core.scenario import NS_PER_S
 from ..core.surface import SurfaceMesh
@@ -144,8 +144,7 @@ class WingOutputs:
         self.kinematics = kinematics
         self.sampler = sampler
         self._n_modes = kinematics.n_modes
-        self._loads = sampler.loads
-        self._mirror = wrench_mirror(sampler.side)
+        self._loads, self._mirror = sampler.loads, sampler.mirror
         self.lookahead = Lookahead(period_ns, max_block)
         self.outputs = list(outputs)
         self.sample = WingSample()

@@ -23,6 +23,25 @@ def test_command_values():
     assert c.omega == pytest.approx(4 * math.pi)
 
 
+def test_polynomial_values_and_derivatives_at_one_instant():
+    """angle, rate and acceleration of a polynomial piece (plus a sine) at one instant — the
+    scalar path — against the exact derivatives written out, and equal, bit for bit, to the
+    array path at the same instant."""
+    c = (0.1, -0.7, 3.0, 25.0, -180.0, 900.0)                  # offset, c_1..c_5
+    cmd = FlapCommand(offset=c[0], amplitude=0.05, frequency_hz=3.0, phase=0.2, coefficients=c[1:])
+    w = 6 * math.pi
+    for tau in (0.0, 0.0123, 0.05, 0.8):
+        exact = (sum(c[k] * tau ** k for k in range(6)) + 0.05 * math.sin(w * tau + 0.2),
+                 sum(k * c[k] * tau ** (k - 1) for k in range(1, 6)) + 0.05 * w * math.cos(w * tau + 0.2),
+                 sum(k * (k - 1) * c[k] * tau ** (k - 2) for k in range(2, 6)) - 0.05 * w * w * math.sin(w * tau + 0.2))
+        for f, want in zip((cmd.angle, cmd.rate, cmd.acceleration), exact):
+            one = f(tau)
+            assert one == pytest.approx(want, rel=1e-13, abs=1e-13)
+            assert one == f(np.array([tau]))[0]
+    line = FlapCommand.polynomial([0.2, 1.5])                 # derivatives beyond the degree: 0
+    assert line.acceleration(0.3) == 0.0 and line.rate(0.3) == 1.5
+
+
 @pytest.mark.parametrize("elapsed", [0, 1, 250_000_000, 123_456_789_012, -3_700_000_001, 86_400_000_000_123])
 def test_continued_command_is_the_original_at_shifted_times(elapsed):
     """γ_in of cmd.continued(Δ) at τ equals the original sine written out at τ + Δ."""

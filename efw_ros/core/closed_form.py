@@ -6,6 +6,7 @@ of ``measured.JointStateFollower`` share).
 """
 from __future__ import annotations
 
+import cmath
 import math
 from typing import Optional
 
@@ -55,6 +56,9 @@ class InputResponse:
         self.poles = plan.poles
         self.big_weights = plan.big.weights(b_in) if plan.big is not None else None
         self.markov = plan.markov(b_in, N_TAYLOR)
+        #: every array it evaluates with is finite (a plan of overflowed values is not)
+        self.finite = all(np.isfinite(a).all() for a in (self.Gp, self.Gd, self.markov, plan.lam)) and \
+            (self.big_weights is None or bool(np.isfinite(self.big_weights).all()))
         #: τ below which the power series is used
         self.t_taylor = TAYLOR_RADIUS / plan.radius if plan.radius > 0 else math.inf
 
@@ -128,6 +132,16 @@ class ClosedForm:
         self._plain = not plan.pairs and self._bigw is None and self._input is None and direct_rows is None
         self._chunk = plan.chunk if self._input is None else min(plan.chunk, POLY_CHUNK)
         self.n_rows = plan.rows
+
+    @property
+    def finite(self) -> bool:
+        """Every value the segment is evaluated from is finite: the initial state, the residues and
+        exponents, the larger blocks' weights, the polynomial input's response (a sum of each array: finite
+        values so large that it overflows count as not finite)."""
+        return (math.isfinite(self._RR.sum() + (0.0 if self._y0 is None else self._y0.sum()))
+                and cmath.isfinite(self._lam.sum())
+                and (self._bigw is None or math.isfinite(self._bigw.sum()))
+                and (self._input is None or self._input.finite))
 
     @property
     def poles(self) -> np.ndarray:

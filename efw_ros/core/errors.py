@@ -1,4 +1,5 @@
 """The one error type for bad input: a ValueError that names the offending field."""
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ def require_finite(field: str, value, *, positive: bool = False, nonnegative: bo
         v = float(value)
     except (TypeError, ValueError):
         raise InputError(field, f"expected a number, got {value!r}") from None
-    if v != v or v in (float("inf"), float("-inf")):
+    if not math.isfinite(v):
         raise InputError(field, f"must be finite, got {v}")
     if positive and not v > 0:
         raise InputError(field, f"must be > 0, got {v}")

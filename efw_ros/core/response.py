@@ -129,7 +129,7 @@ class WingModes:
         try:
             with np.errstate(all="ignore"):
                 self_._build(*args)
-                finite = np.isfinite(self_._y0).all() and np.isfinite(self_.evaluate_one(1e-6)).all()
+                finite = self_.finite
         except InputError:
             raise
         except (ValueError, ArithmeticError) as exc:   # the plan's eigen-decomposition of overflowed values

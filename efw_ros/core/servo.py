@@ -120,6 +120,17 @@ class FlapCommand:
 
     def _poly(self, tau, order: int):
         """d^order/dτ^order of the polynomial part (offset included)."""
+        if tau.ndim == 0:
+            # one instant (a trajectory's start from the command in force): numpy's polyder and
+            # polyval by hand, the same products in the same order, on Python floats
+            t, acc = float(tau), 0.0
+            coefficients = (self.offset,) + self.coefficients
+            for k in range(len(coefficients) - 1, order - 1, -1):
+                d = coefficients[k]
+                for j in range(order):
+                    d = (k - j) * d
+                acc = acc * t + d
+            return np.float64(acc)
         p = np.array((self.offset,) + self.coefficients)
         for _ in range(order):
             p = np.polynomial.polynomial.polyder(p) if p.size > 1 else np.zeros(1)

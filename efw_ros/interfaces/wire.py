@@ -112,12 +112,12 @@ def segment_values(segment, issued_ns: Optional[int] = None) -> list:
 def segment_from_values(values: Sequence[float], fields: Sequence[str] = SEGMENT_FIELDS) -> ServoSegment:
     """Inverse of ``segment_values`` (``fields``: ``SEGMENT_FIELDS``, or ``SEGMENT_V1_FIELDS`` for a
     version-1 segment); InputError names the bad field."""
-    v = [float(x) for x in values]
+    v = [float(x) for x in (values.tolist() if isinstance(values, np.ndarray) else values)]
     if len(v) != len(fields):
         raise InputError(SEGMENT, f"expected {len(fields)} values, got {len(v)}")
-    for name, x in zip(fields, v):
-        if not math.isfinite(x):
-            raise InputError(f"{SEGMENT}.{name}", f"must be finite, got {x}")
+    if not all(map(math.isfinite, v)):
+        name, x = next((name, x) for name, x in zip(fields, v) if not math.isfinite(x))
+        raise InputError(f"{SEGMENT}.{name}", f"must be finite, got {x}")
     d = dict(zip(fields, v))
     t0 = _join("t0", d["t0_sec"], d["t0_nanosec"])
     issued = _join("issued", d["issued_sec"], d["issued_nanosec"]) if "issued_sec" in d else None

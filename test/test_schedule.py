@@ -12,7 +12,7 @@ from scipy.interpolate import BPoly
 from efw_ros.core.errors import InputError
 from efw_ros.core.servo import FlapCommand, Servo
 from efw_ros.core.timeline import REPLACED, TRUNCATED, SegmentFollower, Timeline
-from efw_ros.core.trajectory import schedule_trajectory, trajectory_pieces, trajectory_start
+from efw_ros.core.trajectory import PieceQueue, schedule_trajectory, trajectory_pieces, trajectory_start
 from efw_ros.interfaces.wire import ServoSegment
 
 F_HZ = np.array([2.56, 6.81, 16.57, 27.11, 44.33])
@@ -208,3 +208,122 @@ def test_the_history_bound_never_drops_a_segment_still_to_come():
     assert len(bounded.timeline.segments) == 5
     servo.replace(450 * MS, FlapCommand.hold(0.0))
     assert len(servo.segments) == 5
+
+
+# -- PieceQueue: servo_node's pieces built only shortly before they start ----------------------------
+def stream_message(k):
+    """A 25 ms horizon of a 3 Hz, 0.3 rad flapping motion (5 quintic points), as bench_trajectory sends."""
+    t = np.arange(1, 6) * 0.005
+    w, ts = 2 * np.pi * 3.0, k * 0.005 + np.arange(1, 6) * 0.005
+    return t, 0.3 * np.sin(w * ts), 0.3 * w * np.cos(w * ts), -0.3 * w * w * np.sin(w * ts)
+
+
+def test_pieces_built_when_due_equal_the_trajectories_built_at_once():
+    """A stream of trajectories 3–7 ms apart (each 6 pieces over 25 ms, replacing the previous
+    one's rest), a future-stamped one replaced before it begins, a hold, a sine, the same sine
+    again, a new servo and a trajectory through it: the queue, released 10 ms ahead, builds
+    about half the segments (most pieces are replaced before they are due), and its timeline equals, bit for bit, the one on which every
+    command was applied at once (``schedule_trajectory``, ``replace``, ``sine``, ``change_servo``);
+    a wing follower fed the released segments equals one fed the at-once segments, bit for bit —
+    until the same sine, which at once starts a segment of the sine continued (rounding after)."""
+    rng = np.random.default_rng(7)
+    at_once, lazy = Timeline(SERVO, E, E, E), Timeline(SERVO, E, E, E)
+    queue = PieceQueue(lazy)
+    published_at_once, published_lazy = published(at_once.segments, 0), published(lazy.segments, 0)
+    t, k = 100 * MS, 0
+
+    def both(now, once, queued):
+        published_at_once.extend(published(once(at_once), now))
+        published_lazy.extend(published(queue.release(now, now) + queued(queue), now))
+
+    def tick(now):
+        published_lazy.extend(published(queue.release(now + 10 * MS, now), now))
+
+    def trajectory(now, start, points):
+        both(now, lambda tl: schedule_trajectory(tl, start, *points, max_angle=1.0, max_scheduled=50, after_ns=now),
+             lambda q: q.trajectory(start, *points, now_ns=now, max_angle=1.0, max_scheduled=50))
+
+    end = t + 400 * MS
+    while t < end:                                   # the stream, with a 5 ms tick in between
+        trajectory(t, t, stream_message(k))
+        tick(t)
+        k += 1
+        t += int(rng.integers(3, 8)) * MS
+        tick(t - 2 * MS)
+    far = (np.array([0.1, 0.2, 0.3]), np.array([0.2, -0.1, 0.0]))
+    trajectory(t, t + 200 * MS, far)                 # stamped 200 ms ahead ...
+    assert len(queue.pending) >= 4 + 1               # the last message's rest, then its 4 pieces
+    t += 50 * MS
+    both(t, lambda tl: [tl.replace(t, FlapCommand.hold(0.2))], lambda q: q.replace(t, FlapCommand.hold(0.2)))
+    assert queue.pending == []                       # ... dropped by a hold before it began
+    t += 80 * MS
+    both(t, lambda tl: [tl.sine(t, 0.2, 2.0)], lambda q: q.sine(t, 0.2, 2.0))
+    trajectory(t + 40 * MS, t + 100 * MS, far)       # scheduled ahead of the running sine ...
+    t += 60 * MS
+    tick(t)
+    both(t, lambda tl: [tl.sine(t, 0.2, 2.0)], lambda q: q.sine(t, 0.2, 2.0))      # ... the same sine again:
+    assert queue.pending == []          # dropped; at once, the scheduled pieces were replaced by the sine continued
+    t_same = t
+    t += 30 * MS
+    trajectory(t, t, far)
+    tick(t)
+    t += 150 * MS                                    # mid-trajectory, a pending piece ahead
+    assert queue.pending
+    both(t, lambda tl: tl.change_servo(t, Servo(0.9, 9.0)), lambda q: q.change_servo(t, Servo(0.9, 9.0)))
+    published_lazy.extend(published(queue.release(t + 1000 * MS), t))
+    assert len(published_lazy) < 0.6 * len(published_at_once), (len(published_lazy), len(published_at_once))
+    grid = np.arange(0, t + 500 * MS, 250_000, dtype=np.int64)
+    y_lazy, y_once = lazy.evaluate(grid)[0], at_once.evaluate(grid)[0]
+    before = grid < t_same              # from then on the same sine in one segment or in two: to rounding
+    assert np.array_equal(y_lazy[:, before], y_once[:, before])
+    np.testing.assert_allclose(y_lazy, y_once, rtol=0, atol=1e-14)
+    wings = []
+    for segs in (published_at_once, published_lazy):
+        fol = SegmentFollower(OMEGA, 0.07, GIM)
+        for s in segs:
+            fol.follow(s)
+        assert fol.resynchronised == 0
+        wings.append(fol.timeline.evaluate(grid)[0])
+    assert np.array_equal(wings[0][:, before], wings[1][:, before])
+    peak = np.abs(wings[1]).max(axis=1, keepdims=True)
+    assert np.all(np.abs(wings[0] - wings[1]) <= 1e-12 * peak)
+
+
+def test_a_bad_trajectory_leaves_the_queue_and_the_timeline_unchanged():
+    """Every check of ``trajectory`` comes before any change: bad values, velocities that make
+    a coefficient beyond MAX_COEFFICIENT, more pieces ahead than max_scheduled (the pending ones
+    counted), a start before the present."""
+    tl = Timeline(SERVO, E, E, E)
+    queue = PieceQueue(tl)
+    queue.trajectory(100 * MS, np.arange(1, 9) * 0.05, np.linspace(0.1, 0.4, 8), now_ns=100 * MS)
+    queue.release(110 * MS, 100 * MS)
+    before, pending = tl.segments, queue.pending
+    assert len(before) == 2 and len(pending) == 8
+    for kw in (dict(time_from_start=[0.1, 0.1], positions=[0.1, 0.2]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, math.nan]),
+               dict(time_from_start=[0.1, 0.2], positions=[0.1, 0.2], velocities=[0.0, 1e305]),
+               dict(time_from_start=[0.1, 0.2, 0.3], positions=[0.1, 0.2, 0.3], max_scheduled=6),  # 3 pending + 4
+               dict(time_from_start=[0.1], positions=[0.1], now_ns=400 * MS)):
+        kw = dict(dict(now_ns=105 * MS, max_angle=1.0), **kw)
+        with pytest.raises(InputError):
+            queue.trajectory(300 * MS, **kw)
+        assert tl.segments == before and queue.pending == pending
+    queue.trajectory(300 * MS, [0.1, 0.2, 0.3], [0.1, 0.2, 0.3], now_ns=105 * MS, max_scheduled=10)
+    assert [t0 for t0, _ in queue.pending] == [150 * MS, 200 * MS, 250 * MS] + [300 * MS + k * 100 * MS for k in range(4)]
+
+
+@pytest.mark.parametrize("servo", [Servo(0.0, 0.01), Servo(1.0, 0.01), Servo(10.0, 0.01), Servo(0.0, 1e4),
+                                   Servo(1.0, 1e4), Servo(10.0, 1e4)], ids=str)
+def test_a_piece_within_the_coefficient_bound_has_a_finite_exact_segment(servo):
+    """The claim behind accepting a trajectory whole and building its pieces later: a quintic with
+    every coefficient ±MAX_COEFFICIENT, lasting 1e6 s, followed by a hold, has a finite exact
+    segment and state for the extreme servos (ω_c 0.01 and 1e4 rad/s, ζ_c 0, 1, 10)."""
+    from efw_ros.core.trajectory import MAX_COEFFICIENT
+    for sign in (1.0, -1.0):
+        tl = Timeline(servo, OMEGA, 0.07, GIM)
+        poly = FlapCommand.polynomial([0.0] + [sign * MAX_COEFFICIENT] * 5)
+        segs = tl.schedule(0, [(0, poly), (10 ** 15, FlapCommand.hold(0.0))])
+        y, _ = tl.evaluate(np.array([10 ** 14, 10 ** 15 - 1, 10 ** 15, 2 * 10 ** 15], dtype=np.int64))
+        assert len(segs) == 2 and np.all(np.isfinite(y))
+    with pytest.raises(InputError, match="beyond"):
+        trajectory_pieces([1e-9, 2e-9], [0.0, 0.1], [0.0, 1e100], current_angle=0.0, current_rate=0.0)

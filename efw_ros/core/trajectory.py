@@ -20,6 +20,7 @@ first and every piece's duration is taken from those, so a piece ends exactly at
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
@@ -29,6 +30,11 @@ from .timeline import NS
 
 #: the default bound on the number of points of one trajectory
 MAX_POINTS = 1000
+#: the largest |coefficient| [rad/s^k] of an accepted piece: far beyond any real trajectory (a
+#: 1 ns quintic piece over 3 rad has ~1e46), and low enough that the exact segment of every piece
+#: is finite for any servo (test_schedule), so a trajectory accepted whole can be built piece by
+#: piece later (``PieceQueue``)
+MAX_COEFFICIENT = 1e100
 
 
 def _values(field: str, values, n: Optional[int]) -> List[float]:
@@ -111,12 +117,19 @@ def trajectory_pieces(time_from_start: Sequence[float], positions: Sequence[floa
             return cubic_piece(a_state[0], a_state[1], p1, v1, T)
         return quintic_piece(a_state[0], a_state[1], a_state[2], p1, v1, acc[b_index], T)
 
+    def bounded(i, coefficients):
+        big = max(abs(c) for c in coefficients)
+        if not big <= MAX_COEFFICIENT:
+            raise InputError(f"points[{i}]", f"the piece to this point has a coefficient of {big:.3g} rad/s^k, beyond "
+                                             f"{MAX_COEFFICIENT:g}: its velocities or accelerations are out of range")
+        return FlapCommand.polynomial(coefficients)
+
     out: List[Tuple[int, FlapCommand]] = []
     if t_ns[0] > 0:
-        out.append((0, FlapCommand.polynomial(piece((g0, gd0, gdd0), 0, t_ns[0] * 1e-9))))
+        out.append((0, bounded(0, piece((g0, gd0, gdd0), 0, t_ns[0] * 1e-9))))
     for i in range(n - 1):
         state = (pos[i], None if vel is None else vel[i], None if acc is None else acc[i])
-        out.append((t_ns[i], FlapCommand.polynomial(piece(state, i + 1, (t_ns[i + 1] - t_ns[i]) * 1e-9))))
+        out.append((t_ns[i], bounded(i + 1, piece(state, i + 1, (t_ns[i + 1] - t_ns[i]) * 1e-9))))
     out.append((t_ns[-1], FlapCommand.hold(pos[-1])))
     return out
 
@@ -148,18 +161,139 @@ def schedule_trajectory(timeline, t_ns: int, time_from_start: Sequence[float], p
     it). Every check comes first: on InputError the timeline is unchanged."""
     t_ns = require_ns("t_ns", t_ns)
     running = timeline.segment_at(t_ns)
-    c, tau = running.command, (t_ns - running.t0_ns) * NS
-    pieces = trajectory_pieces(time_from_start, positions, velocities, accelerations,
-                               current_angle=float(c.angle(tau)), current_rate=float(c.rate(tau)),
-                               current_acceleration=float(c.acceleration(tau)), max_angle=max_angle,
-                               max_points=max_points)
+    pieces = _pieces_from(running.t0_ns, running.command, t_ns, time_from_start, positions, velocities, accelerations,
+                          max_angle, max_points)
     if max_scheduled is not None:
         after = t_ns if after_ns is None else require_ns("after_ns", after_ns)
         kept = timeline.scheduled_after(after) - timeline.scheduled_after(t_ns - 1)   # start in (after, t_ns)
-        ahead = kept + sum(1 for off, _ in pieces if t_ns + off > after)
-        if ahead > max_scheduled:
-            raise InputError("points", f"{ahead} segments would be scheduled ahead, more than {max_scheduled}")
+        _check_ahead(kept, pieces, t_ns, after, max_scheduled)
     return timeline.schedule(t_ns, pieces, now_ns=after_ns)
+
+
+def _pieces_from(t0_ns: int, command: FlapCommand, t_ns: int, time_from_start, positions, velocities, accelerations,
+                 max_angle, max_points) -> List[Tuple[int, FlapCommand]]:
+    """``trajectory_pieces`` from the input's state at ``t_ns`` under ``command`` (started at ``t0_ns``)."""
+    tau = (t_ns - t0_ns) * NS
+    return trajectory_pieces(time_from_start, positions, velocities, accelerations,
+                             current_angle=float(command.angle(tau)), current_rate=float(command.rate(tau)),
+                             current_acceleration=float(command.acceleration(tau)), max_angle=max_angle,
+                             max_points=max_points)
+
+
+def _check_ahead(kept: int, pieces, t_ns: int, after_ns: int, max_scheduled: int) -> None:
+    """InputError if ``kept`` segments scheduled in (after_ns, t_ns) and the pieces starting after
+    ``after_ns`` are more than ``max_scheduled``."""
+    ahead = kept + sum(1 for off, _ in pieces if t_ns + off > after_ns)
+    if ahead > max_scheduled:
+        raise InputError("points", f"{ahead} segments would be scheduled ahead, more than {max_scheduled}")
+
+
+class PieceQueue:
+    """servo_node's commands on its servo ``Timeline``, each trajectory piece built only shortly
+    before it starts instead of all at the trajectory's arrival.
+
+    A controller streaming a short horizon (a message every 5 ms, each a few 5 ms pieces) replaces
+    most pieces before they begin: built at arrival, they cost the servo, and every wing that
+    follows its segments, an exact segment each for nothing. Here ``trajectory`` checks the whole
+    trajectory first (any bad value or too many pieces ahead: InputError, nothing changed) and
+    keeps its pieces pending, replacing the pending ones from its start on; ``release(until_ns)``
+    builds every pending piece that starts before ``until_ns``, in order, by ``Timeline.schedule``
+    from the exact state the previous one reached: the same operations, bit for bit, as
+    ``schedule_trajectory`` building them all at once. Every other command at t (``replace``,
+    ``sine``, ``change_servo``) first releases the pieces starting before t, then applies to the
+    timeline; a hold or a sine drops the pending pieces (it replaces everything from t on), a new
+    servo keeps them (they are built with it). ``clock_jumped_back`` drops them, as the
+    timeline's segments scheduled after the new time are dropped.
+
+    Every accepted piece can be built: ``trajectory_pieces`` bounds the coefficients
+    (``MAX_COEFFICIENT``), so no exact segment of one overflows."""
+
+    def __init__(self, timeline):
+        self.timeline = timeline
+        self._t0: List[int] = []
+        self._commands: List[FlapCommand] = []
+
+    @property
+    def pending(self) -> List[Tuple[int, FlapCommand]]:
+        """The pieces accepted and not yet built: [(t0_ns, FlapCommand)], by start time."""
+        return list(zip(self._t0, self._commands))
+
+    def command_at(self, t_ns: int) -> Tuple[int, FlapCommand]:
+        """(start, command) of the input in force at ``t_ns``, the pending pieces included."""
+        k = bisect.bisect_right(self._t0, t_ns) - 1
+        if k >= 0:
+            return self._t0[k], self._commands[k]
+        seg = self.timeline.segment_at(t_ns)
+        return seg.t0_ns, seg.command
+
+    def release(self, until_ns: int, now_ns: Optional[int] = None) -> list:
+        """Build the pending pieces that start before ``until_ns`` (``now_ns``: the owner's present,
+        for the history bound); the new segments are returned."""
+        built = []
+        while self._t0 and self._t0[0] < until_ns:
+            built.append(self.timeline.schedule(self._t0[0], [(0, self._commands[0])], now_ns=now_ns)[0])
+            del self._t0[0], self._commands[0]
+        return built
+
+    def trajectory(self, t_ns: int, time_from_start: Sequence[float], positions: Sequence[float],
+                   velocities: Optional[Sequence[float]] = None, accelerations: Optional[Sequence[float]] = None, *,
+                   now_ns: int, max_angle: Optional[float] = None, max_points: int = MAX_POINTS,
+                   max_scheduled: Optional[int] = None) -> list:
+        """A trajectory starting at ``t_ns`` ≥ ``now_ns`` (``trajectory_start``): the pieces starting
+        before ``now_ns`` are released first (returned); then its pieces (``trajectory_pieces``,
+        from the input's state at ``t_ns``, pending pieces included) replace the pending ones from
+        ``t_ns`` on. ``max_scheduled`` bounds the segments and pending pieces that would then
+        start after ``now_ns`` (``schedule_trajectory``'s rule). On InputError nothing changed but
+        that release. The caller releases the new pieces (``release``)."""
+        t_ns, now_ns = require_ns("t_ns", t_ns), require_ns("now_ns", now_ns)
+        if t_ns < now_ns:
+            raise InputError("t_ns", f"{t_ns} is before the present {now_ns} ns")
+        built = self.release(now_ns, now_ns)
+        t0, command = self.command_at(t_ns)
+        pieces = _pieces_from(t0, command, t_ns, time_from_start, positions, velocities, accelerations, max_angle,
+                              max_points)
+        k = bisect.bisect_left(self._t0, t_ns)
+        if max_scheduled is not None:
+            tl = self.timeline
+            kept = tl.scheduled_after(now_ns) - tl.scheduled_after(t_ns - 1) + sum(1 for t in self._t0[:k] if t > now_ns)
+            _check_ahead(kept, pieces, t_ns, now_ns, max_scheduled)
+        self._drop(k)
+        if self.timeline.scheduled_after(t_ns - 1):     # pieces released earlier, starting from t_ns on
+            self.timeline.truncate(t_ns - 1)
+        for off, cmd in pieces:
+            self._t0.append(t_ns + off)
+            self._commands.append(cmd)
+        return built
+
+    def replace(self, t_ns: int, cmd: FlapCommand) -> list:
+        """``Timeline.replace`` at ``t_ns``, after the pieces starting before it; the pending ones
+        dropped. The new segments are returned (the released pieces, then the command's)."""
+        built = self.release(t_ns, t_ns)
+        seg = self.timeline.replace(t_ns, cmd)
+        self._drop(0)
+        return built + [seg]
+
+    def sine(self, t_ns: int, amplitude: float, frequency_hz: float, offset: float = 0.0) -> list:
+        """``Timeline.sine`` at ``t_ns`` (no segment for a sine equal to the running one), after the
+        pieces starting before it; the pending ones dropped."""
+        built = self.release(t_ns, t_ns)
+        seg = self.timeline.sine(t_ns, amplitude, frequency_hz, offset)
+        self._drop(0)
+        return built if seg is None else built + [seg]
+
+    def change_servo(self, t_ns: int, servo) -> list:
+        """``Timeline.change_servo`` at ``t_ns``, after the pieces starting before it; the pending
+        ones are built later with the new servo."""
+        built = self.release(t_ns, t_ns)
+        return built + self.timeline.change_servo(t_ns, servo)
+
+    def clock_jumped_back(self, t_ns: int, last_ns: int) -> str:
+        """``Timeline.clock_jumped_back``; the pending pieces are dropped."""
+        self._drop(0)
+        return self.timeline.clock_jumped_back(t_ns, last_ns)
+
+    def _drop(self, k: int) -> None:
+        del self._t0[k:], self._commands[k:]
 
 
 @dataclass(frozen=True)

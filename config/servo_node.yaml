@@ -1,5 +1,6 @@
 # servo_node parameters (ros2 run efw_ros servo_node --ros-args --params-file config/servo_node.yaml).
-# Live: zeta_c, omega_c, max_angle, max_frequency_hz, max_trajectory_points (ros2 param set); the others need a restart.
+# Live: zeta_c, omega_c, max_angle, max_frequency_hz, max_trajectory_points, trajectory_lead_ms (ros2 param set);
+# the others need a restart.
 /**/servo_node:       # any namespace (efw_pair.launch.py puts one in each wing's)
   ros__parameters:
     zeta_c: 0.5             # servo damping ratio ζ_c (Eq. 17) [-], in [0, 10]
@@ -10,3 +11,5 @@
     max_angle: 1.5          # commands with |angle| (or |offset| + amplitude) above this are rejected [rad]
     max_frequency_hz: 20.0  # sine commands faster than this are rejected [Hz]
     max_trajectory_points: 1000  # joint_trajectory messages with more points are rejected, in [1, 1000]
+    trajectory_lead_ms: 5.0      # a trajectory's later pieces are published at least this long before they start
+                                 # (at most one joint_states period more) [ms], in [0, 60000]

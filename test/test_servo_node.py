@@ -262,8 +262,8 @@ def test_params_file_is_read(tmp_path):
     r = ServoRig(params_files=[ROOT / "config" / "servo_node.yaml"], params={"initial_angle": 0.25})
     try:
         got = r.ros.get_parameters("servo_node", ["zeta_c", "omega_c", "publish_rate_hz", "max_angle",
-                                                  "max_frequency_hz", "max_trajectory_points", "joint_name",
-                                                  "initial_angle"])
+                                                  "max_frequency_hz", "max_trajectory_points", "trajectory_lead_ms",
+                                                  "joint_name", "initial_angle"])
         import yaml
         cfg = yaml.safe_load((ROOT / "config" / "servo_node.yaml").read_text())["/**/servo_node"]["ros__parameters"]
         for k, v in cfg.items():

@@ -1,6 +1,6 @@
 """servo_node's ``joint_trajectory`` (trajectory_msgs/JointTrajectory) with the nodes as separate
-processes: the segments (every piece one segment, all published at arrival, a later command
-replacing the rest), joint_states against DOP853 (rtol 1e-12) of Eq. 17 driven by the same spline
+processes: the segments (every piece one segment, the first published at arrival, each later one
+shortly before it starts, a later command replacing the rest), joint_states against DOP853 (rtol 1e-12) of Eq. 17 driven by the same spline
 built here with scipy (np.interp, CubicHermiteSpline, BPoly), wing_node's wing/modal_state against
 DOP853 of the servo and the modes, and every rejection leaving the outputs unchanged."""
 import math
@@ -103,7 +103,8 @@ def integrate(gamma_in, edges, x0, t_eval, omega=E, zeta=0.0, gim=E):
                         atol=1e-14, dense_output=True)
         assert sol.success
         sel = (t_eval >= a) & (t_eval <= b)
-        out[:, sel] = sol.sol(t_eval[sel]) * scale[:, None]
+        if sel.any():                   # a knot interval can be shorter than the sample period
+            out[:, sel] = sol.sol(t_eval[sel]) * scale[:, None]
         x = sol.y[:, -1] * scale
     return out
 
@@ -122,10 +123,14 @@ def const(v):
     return lambda t: v
 
 
+LEAD_NS, PERIOD_NS = 5_000_000, 5_000_000    # servo_node's default trajectory_lead_ms, joint_states period
+
+
 def test_trajectories_are_scheduled_replaced_and_followed_exactly():
-    """T1: stamp 0 (starts at arrival), cubic (velocities), an other joint ignored; a hold 0.8 s
-    later replaces its rest; T2: a stamp 2 s in the past (starts at arrival, one warning),
-    positions only (linear from the hold's input). joint_states ≤ 1e-9 rad of DOP853."""
+    """T1: stamp 0 (starts at arrival), cubic (velocities), an other joint ignored; a hold 0.85 s
+    later replaces its rest (the 6 pieces not yet begun are never published); T2: a stamp 2 s in
+    the past (starts at arrival, one warning), positions only (linear from the hold's input).
+    joint_states ≤ 1e-9 rad of DOP853."""
     rig = Rig({"zeta_c": ZC, "omega_c": WC})
     try:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -133,15 +138,15 @@ def test_trajectories_are_scheduled_replaced_and_followed_exactly():
         t1 = np.arange(1, 16) * 0.1
         p1, v1 = 0.3 * np.sin(2 * np.pi * 1.2 * t1), 0.3 * 2 * np.pi * 1.2 * np.cos(2 * np.pi * 1.2 * t1)
         rig.traj.publish(trajectory(t1, p1, v1))
-        rig.wait_segments(1 + 16)
+        rig.wait_segments(1 + 1)
         start = rig.segments()[1].t0_ns           # node clock = system time here
         time.sleep(max(0.0, (start + 850_000_000 - time.time_ns()) * 1e-9))
         rig.angle.publish(Float64(data=0.1))
-        rig.wait_segments(18)
+        rig.wait_segments(1 + 9 + 1)
         time.sleep(0.4)
         t2, p2 = np.array([0.2, 0.5, 0.6]), np.array([-0.2, 0.25, 0.0])
         rig.traj.publish(trajectory(t2, p2, stamp_ns_=time.time_ns() - 2 * S, names=("flap",)))
-        rig.wait_segments(18 + 4)
+        rig.wait_segments(11 + 4)
         time.sleep(0.9)
 
         def current_commands():
@@ -150,15 +155,20 @@ def test_trajectories_are_scheduled_replaced_and_followed_exactly():
         segs = rig.segments()
         out = rig.servo.output()
         assert "Traceback" not in out and sum("in the past" in ln for ln in out.splitlines()) == 1, out
-        traj1, hold, traj2 = segs[1:17], segs[17], segs[18:22]
-        assert len(segs) == 22
-        # T1: all 16 pieces issued at its arrival, the first starting then, the others ahead
-        assert {s.issued_ns for s in traj1} == {traj1[0].t0_ns}
-        assert [s.t0_ns - traj1[0].t0_ns for s in traj1] == [0] + [int(round(x * S)) for x in t1]
-        assert [s.command.degree for s in traj1] == [3] * 15 + [0] and traj1[-1].command == FlapCommand.hold(p1[-1])
+        traj1, hold, traj2 = segs[1:10], segs[10], segs[11:15]
+        assert len(segs) == 15
+        # T1: the first piece issued at its arrival, starting then; each later one released by the
+        # tick shortly before it starts (less than trajectory_lead_ms + one period ahead), up to
+        # the hold, which replaced the rest before they began
+        early = [s.t0_ns - s.issued_ns for s in traj1[1:]]
+        print(f"T1's later pieces issued {min(early) * 1e-6:.2f}..{max(early) * 1e-6:.2f} ms before their start")
+        assert traj1[0].issued_ns == traj1[0].t0_ns and max(early) < LEAD_NS + PERIOD_NS
+        assert [s.t0_ns - traj1[0].t0_ns for s in traj1] == [0] + [int(round(x * S)) for x in t1[:8]]
+        assert [s.command.degree for s in traj1] == [3] * 9
         assert hold.command == FlapCommand.hold(0.1) and hold.issued_ns == hold.t0_ns
-        assert traj1[8].t0_ns < hold.t0_ns < traj1[9].t0_ns             # replaced mid-trajectory
+        assert traj1[8].t0_ns < hold.t0_ns < traj1[8].t0_ns + S // 10     # replaced mid-trajectory
         assert traj2[0].t0_ns == traj2[0].issued_ns                      # past stamp: at arrival
+        assert [s.t0_ns - traj2[0].t0_ns for s in traj2] == [0] + [int(round(x * S)) for x in t2]
         assert [s.command.degree for s in traj2] == [1, 1, 1, 0]
         fol = SegmentFollower(E, E, E)
         for s in segs:
@@ -236,38 +246,50 @@ def test_bad_trajectories_are_rejected_with_one_warning_and_change_nothing():
         assert t.size > 150 and t[-1] > segs[1].t0_ns + 9 * S // 10
         np.testing.assert_allclose(pos[:, 0], tl.state(t).gamma, rtol=0, atol=1e-9)
         np.testing.assert_allclose(vel[:, 0], tl.state(t).gamma_dot, rtol=0, atol=1e-9)
-        # and it still obeys a good one (5 points: the limit)
+        # and it still obeys a good one (5 points: the limit), with trajectory_lead_ms set live to
+        # 250 ms: the pieces starting within 255 ms published at its arrival, each later one
+        # 250–255 ms before it starts (on time; a tick late by a few ms makes it less)
+        rig.ros.set_parameters("servo_node", {"trajectory_lead_ms": 250.0})
         rig.traj.publish(trajectory(np.arange(1, 6) * 0.1, np.zeros(5)))
         rig.wait_segments(2 + 6)
+        new = rig.segments()[2:]
+        early = [s.t0_ns - s.issued_ns for s in new]
+        assert len(new) == 6 and {s.issued_ns for s in new[:3]} == {new[0].t0_ns}, early
+        assert all(200_000_000 < e <= 255_000_000 for e in early[3:]), early      # a late tick: less
     finally:
         rig.close()
 
 
 def test_wing_modal_state_follows_scheduled_and_replacing_trajectories_exactly(cache_dir):
-    """A default wing_node (own process) next to the servo: A (positions only) stamped 0.5 s ahead,
-    then B (quintic) stamped inside A, replacing its rest, both published before they begin, so
-    every wing/modal_state is fresh: η within 1e-8 of each mode's peak of DOP853 of the servo and
-    the modes driven by the same spline, joint_states within 1e-9 rad."""
+    """A default wing_node (own process) next to the servo (trajectory_lead_ms 50): A (positions
+    only) stamped 0.5 s ahead, then B (quintic) stamped inside A, replacing its rest; every piece
+    published 50–55 ms before it begins, so every wing/modal_state is fresh: η within 1e-8 of
+    each mode's peak of DOP853 of the servo and the modes driven by the same spline, joint_states
+    within 1e-9 rad."""
     model = wing_modal_model(cache_dir=cache_dir)
-    rig = Rig({"zeta_c": ZC, "omega_c": WC}, {"cache_dir": cache_dir})
+    rig = Rig({"zeta_c": ZC, "omega_c": WC, "trajectory_lead_ms": 50.0}, {"cache_dir": cache_dir})
     try:
         ta = np.arange(1, 11) * 0.1
         pa = 0.25 * np.sin(2 * np.pi * 1.5 * ta)
         a = time.time_ns() + S // 2
         rig.traj.publish(trajectory(ta, pa, stamp_ns_=a))
-        rig.wait_segments(1 + 11)
-        time.sleep(0.7)
+        rig.wait_segments(1 + 1)
+        time.sleep(max(0.0, (a + 200_000_000 - time.time_ns()) * 1e-9))
         tb = np.arange(1, 9) * 0.1
         w = 2 * np.pi * 2.0
         pb, vb, ab = 0.2 * np.sin(w * tb), 0.2 * w * np.cos(w * tb), -0.2 * w * w * np.sin(w * tb)
         b = time.time_ns() + 300_000_000
         rig.traj.publish(trajectory(tb, pb, vb, ab, stamp_ns_=b))
-        rig.wait_segments(12 + 9)
-        time.sleep(0.8 + 0.3 + 0.5)
+        assert rig.ros.wait_for(lambda: any(s.t0_ns == b + 800_000_000 for s in rig.segments()), 10), \
+            rig.servo.output()
+        time.sleep(0.3 + 0.5)
         segs = rig.segments()
-        assert len(segs) == 21 and segs[1].t0_ns == a and segs[12].t0_ns == b
-        assert all(s.issued_ns < s.t0_ns for s in segs[1:])                       # all ahead of time
-        assert [s.command.degree for s in segs[12:]] == [5] * 8 + [0]
+        n_a = sum(1 for s in segs[1:] if s.t0_ns < b)                 # A's pieces begun before B replaced it
+        assert a < b < a + S and len(segs) == 1 + n_a + 9 and segs[1].t0_ns == a and segs[1 + n_a].t0_ns == b
+        assert [s.t0_ns - a for s in segs[1:1 + n_a]] == [0] + [int(round(x * S)) for x in ta[:n_a - 1]]
+        early = [s.t0_ns - s.issued_ns for s in segs[1:]]
+        assert min(early) > 0 and max(early) < 55_000_000, early       # all ahead of time, none earlier
+        assert [s.command.degree for s in segs[1 + n_a:]] == [5] * 8 + [0]
         assert "Traceback" not in rig.wing.output() + rig.servo.output()
         assert "clock jumped back" not in rig.wing.output()                   # a replacement, not a jump
 

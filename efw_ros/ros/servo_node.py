@@ -4,7 +4,9 @@ Commands (``flap_angle_cmd`` std_msgs/Float64 [rad]: hold/step; ``flap_sine_cmd`
 std_msgs/Float64MultiArray [amplitude_rad, frequency_hz(, offset_rad)]: a sine from its arrival,
 at phase 0 from a hold, at the running phase while a sine runs, nothing for a sine equal to the
 running one: ``Timeline.sine``) each start a new segment of a servo-only ``Timeline`` at the
-node-clock time of arrival, from the servo's exact state there. The node publishes ``joint_states`` (γ, γ̇ of the closed form at
+node-clock time of arrival, from the servo's exact state there; a ``joint_trajectory``'s pieces
+are built and published shortly before each starts (``trajectory.PieceQueue``,
+``trajectory_lead_ms``). The node publishes ``joint_states`` (γ, γ̇ of the closed form at
 the exact stamp) at ``publish_rate_hz`` and every segment on ``servo/segment`` (reliable,
 transient-local, the last ``SEGMENT_HISTORY`` kept; encoding in ``efw_ros.interfaces.wire``), and
 ``/diagnostics`` at 1 Hz (``interfaces.health.ServoHealth``). Topics, parameters and QoS:
@@ -25,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.errors import InputError
 from ..core.servo import FlapCommand, Servo
 from ..core.timeline import TRUNCATED, Timeline
-from ..core.trajectory import MAX_POINTS, schedule_trajectory, trajectory_start
+from ..core.trajectory import MAX_POINTS, PieceQueue, trajectory_start
 from ..interfaces import topics
 from ..interfaces.health import ServoHealth, command_text
 from ..interfaces.wire import FLAP_JOINT, decode_joint_trajectory, segment_values
@@ -62,6 +64,10 @@ class ServoNode(Node):
         p["max_trajectory_points"] = declare(self, "max_trajectory_points", MAX_POINTS,
                                              "largest accepted number of points of a joint_trajectory (live)",
                                              low=1, high=MAX_POINTS)
+        p["trajectory_lead_ms"] = declare(self, "trajectory_lead_ms", 5.0,
+                                          "a trajectory's later pieces are built and published at least this long "
+                                          "before they start, at most one joint_states period more [ms] (live)",
+                                          low=0.0, high=60000.0)
         p["initial_angle"] = declare(self, "initial_angle", 0.0, "flap angle held at start, at rest [rad] (restart)",
                                      low=-math.pi, high=math.pi, read_only=True)
         p["joint_name"] = declare(self, "joint_name", FLAP_JOINT, "JointState name of the flap joint (restart)",
@@ -71,6 +77,7 @@ class ServoNode(Node):
         self._max_angle = p["max_angle"]
         self._max_frequency_hz = p["max_frequency_hz"]
         self._max_points = p["max_trajectory_points"]
+        self._lead_ns = int(round(p["trajectory_lead_ms"] * 1e6))
         self._joint_name = p["joint_name"]
         if not p["joint_name"]:
             raise InputError("joint_name", "must not be empty")
@@ -82,6 +89,8 @@ class ServoNode(Node):
         # servo only (no modes), from rest at the initial angle
         self._timeline = Timeline(servo, _EMPTY, _EMPTY, _EMPTY, t0_ns=t0, gamma0=p["initial_angle"],
                                   initial_command=FlapCommand.hold(p["initial_angle"]), max_segments=HISTORY)
+        # the commands go through the queue: a trajectory's pieces are built only shortly before they start
+        self._queue = PieceQueue(self._timeline)
         self._last_ns = t0
         #: diagnostics counts; ``health.overflow(n)`` is for the command intake to report lost commands
         self.health = ServoHealth()
@@ -105,6 +114,7 @@ class ServoNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
+        self._period_ns = int(round(1e9 / p["publish_rate_hz"]))
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
@@ -125,11 +135,11 @@ class ServoNode(Node):
 
     def _jump_back(self, t: int) -> None:
         """The clock went back to ``t``: ``Timeline.clock_jumped_back`` decides (the history's
-        state there, or a restart at rest before the kept history); the segment now in force is
-        published, so wing_node follows."""
+        state there, or a restart at rest before the kept history; the pending trajectory pieces
+        are dropped: ``PieceQueue``); the segment now in force is published, so wing_node follows."""
         tl = self._timeline
         start = tl.start_ns
-        if tl.clock_jumped_back(t, self._last_ns) == TRUNCATED:
+        if self._queue.clock_jumped_back(t, self._last_ns) == TRUNCATED:
             st = tl.state(t)
             self.get_logger().warning(
                 f"clock jumped back from {self._last_ns} ns to {t} ns: continuing from the history's state there "
@@ -142,11 +152,13 @@ class ServoNode(Node):
         self._grid.restart(t)
 
     def _accept(self, topic: str, start, text=None) -> None:
-        """A command: the segments ``start(t)`` makes in the core Timeline at the arrival time t are
-        published (none when the command changes nothing); an InputError from the core's checks
-        rejects it (the Timeline is then unchanged). The diagnostics' current command is ``text``,
-        else the first new segment's command (unchanged when there is none)."""
+        """A command: the trajectory pieces that have started by the arrival time t are released
+        first; then the segments ``start(t)`` makes (``PieceQueue``) are published (none when the
+        command changes nothing); an InputError from the core's checks rejects it (nothing else
+        changed). The diagnostics' current command is ``text``, else the first new segment's
+        command (unchanged when there is none)."""
         t = self._time()
+        self._release(t, t)
         try:
             segs = start(t)
         except InputError as exc:
@@ -155,13 +167,26 @@ class ServoNode(Node):
             self._publish_segment(seg, t)
         self.health.accept(text or (command_text(segs[0].command) if segs else self.health.command))
 
-    def _publish_segment(self, seg, issued_ns: int):
+    def _release(self, until_ns: int, t: int) -> None:
+        """Build and publish, at node-clock time ``t``, the pending trajectory pieces that start
+        before ``until_ns``."""
+        for seg in self._queue.release(until_ns, t):
+            self._publish_segment(seg, t, describe=False)
+
+    def _horizon(self, t: int) -> int:
+        """Pieces starting before this are released at ``t``: at the next tick (one joint_states
+        period later) the rest still start at least ``trajectory_lead_ms`` ahead."""
+        return t + self._lead_ns + self._period_ns
+
+    def _publish_segment(self, seg, issued_ns: int, describe: bool = True):
         """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
-        a trajectory's later pieces), from the pre-serialised template."""
+        a trajectory's later pieces), from the pre-serialised template; ``describe``: it is the
+        diagnostics' current command (not a released piece: the trajectory is)."""
         self._segment_data[...] = segment_values(seg, issued_ns)
         self._segment_pub.publish(self._segment_tpl.bytes())
         self.health.segments += 1
-        self.health.command = command_text(seg.command)
+        if describe:
+            self.health.command = command_text(seg.command)
 
     def _publish_diagnostics(self):
         r = self.health.report()
@@ -169,7 +194,9 @@ class ServoNode(Node):
                                                 r.values))
 
     def _tick(self):
-        for t in self._grid.due(self._time()):
+        now = self._time()
+        self._release(self._horizon(now), now)
+        for t in self._grid.due(now):
             try:
                 st = self._timeline.state(t)
             except InputError as exc:  # older than the kept history (a very late tick): skip that sample
@@ -208,7 +235,7 @@ class ServoNode(Node):
         if abs(a) > self._max_angle:
             return self._reject(topics.ANGLE_CMD, f"|angle| {abs(a):.6g} rad exceeds max_angle {self._max_angle} rad")
         cmd = FlapCommand.hold(a)
-        self._accept(topics.ANGLE_CMD, lambda t: [self._timeline.replace(t, cmd)])
+        self._accept(topics.ANGLE_CMD, lambda t: self._queue.replace(t, cmd))
 
     def _on_sine(self, msg):
         d = [float(v) for v in msg.data]
@@ -228,17 +255,14 @@ class ServoNode(Node):
                                                  f"max_angle {self._max_angle} rad")
         # the rule (phase 0 from a hold, the running phase kept while a sine runs, nothing for an
         # equal sine) is the core's: Timeline.sine / servo.modulated_sine
-        def start(t):
-            seg = self._timeline.sine(t, amplitude, frequency_hz, offset)
-            return [] if seg is None else [seg]
-
-        self._accept(topics.SINE_CMD, start)
+        self._accept(topics.SINE_CMD, lambda t: self._queue.sine(t, amplitude, frequency_hz, offset))
 
     def _on_trajectory(self, msg):
         """A JointTrajectory (ros2_control's convention): decoded (``wire.decode_joint_trajectory``),
-        started at its stamp or at arrival (``trajectory.trajectory_start``), its pieces scheduled
-        ahead and all published now (``trajectory.schedule_trajectory``, replacing what was
-        scheduled from its start); any bad value rejects it whole."""
+        started at its stamp or at arrival (``trajectory.trajectory_start``), checked whole and
+        queued (``PieceQueue.trajectory``, replacing what was scheduled from its start; any bad
+        value rejects it whole); the pieces starting within the horizon (``_horizon``) are built
+        and published now, the others by the tick shortly before they start."""
         try:
             traj = decode_joint_trajectory(msg, self._joint_name, self._max_points)
         except InputError as exc:
@@ -247,9 +271,10 @@ class ServoNode(Node):
 
         def start(t):
             t_start, past = trajectory_start(traj.stamp_ns, t)
-            segs = schedule_trajectory(self._timeline, t_start, traj.time_from_start, traj.positions, traj.velocities,
-                                       traj.accelerations, max_angle=self._max_angle, max_points=self._max_points,
-                                       max_scheduled=MAX_SCHEDULED, after_ns=t)
+            segs = self._queue.trajectory(t_start, traj.time_from_start, traj.positions, traj.velocities,
+                                          traj.accelerations, now_ns=t, max_angle=self._max_angle,
+                                          max_points=self._max_points, max_scheduled=MAX_SCHEDULED)
+            segs += self._queue.release(self._horizon(t), t)
             if past:
                 late.append(t - traj.stamp_ns)
             return segs
@@ -272,10 +297,12 @@ class ServoNode(Node):
             self._max_frequency_hz = float(names["max_frequency_hz"])
         if "max_trajectory_points" in names:
             self._max_points = int(names["max_trajectory_points"])
+        if "trajectory_lead_ms" in names:
+            self._lead_ns = int(round(float(names["trajectory_lead_ms"]) * 1e6))
         if "zeta_c" in names or "omega_c" in names:
             servo = Servo(zeta_c=self.get_parameter("zeta_c").value, omega_c=self.get_parameter("omega_c").value)
             t = self._time()
-            for seg in self._timeline.change_servo(t, servo):
+            for seg in self._queue.change_servo(t, servo):
                 self._publish_segment(seg, t)
             self.get_logger().info(f"servo changed to ζ_c={servo.zeta_c}, ω_c={servo.omega_c} rad/s: new segment")
 

@@ -1,11 +1,15 @@
 """servo_node and wing_node under a stream of joint_trajectory messages at 200 Hz (what an MPC or a
 flapping controller streaming a short horizon does): each message 5 quintic points over 25 ms
-(stamp 0: from arrival, replacing the rest of the previous one), so 6 segments per message.
-Prints the core's cost per message in this process, each node's CPU (from /proc/<pid>/stat) with the stream and with a plain hold over the
-same window, the segments per second, the latency from publishing a message to the servo's
-handling of it (the issue time its segments carry) and to the DDS receipt here of its first
-segment (both on the same system clock; median, 99th percentile, max), and whether the wing
-re-synchronised (a segment missed) or warned.
+(stamp 0: from arrival, replacing the rest of the previous one), so 6 pieces per message, most
+of them replaced by the next message before they start (servo_node builds and publishes a piece
+only shortly before it starts: ``PieceQueue``).
+Prints the core's cost per message in this process, each node's CPU (from /proc/<pid>/stat) with
+the stream and with a plain hold over the same window, the segments per second, the latency from
+publishing a message to the servo's handling of it (the issue time of its first segment, which
+starts then) and to the DDS receipt here of that segment (both on the same system clock; median,
+99th percentile, max), and whether the wing re-synchronised (a segment missed) or warned.
+``--at-once`` measures the core's cost with every piece built at arrival as well (the servo
+before ``PieceQueue``).
 
     .venv/bin/python bench/bench_trajectory.py [--seconds 5] [--rate 200]
 
@@ -64,24 +68,33 @@ def cpu(procs, seconds, during=None):
     return [100.0 * (p.cpu_seconds() - c) / dt for p, c in zip(procs, c0)]
 
 
-def core_cost_us(n: int = 400) -> tuple:
+def core_cost_us(n: int = 400, at_once: bool = False) -> tuple:
     """In this process: µs per message of what servo_node does with one (decode, the pieces from
-    the input's state, the 6 exact segments of a servo-only Timeline, their encoding)."""
+    the input's state, the exact segments of a servo-only Timeline, their encoding), and the
+    segments built per message: messages 5 ms apart, the pieces released as servo_node's 200 Hz
+    tick does (default trajectory_lead_ms 5: 10 ms ahead), or all built at arrival (``at_once``)."""
     from efw_ros.core.servo import Servo
     from efw_ros.core.timeline import Timeline
-    from efw_ros.core.trajectory import schedule_trajectory
+    from efw_ros.core.trajectory import PieceQueue, schedule_trajectory
     from efw_ros.interfaces.wire import decode_joint_trajectory
     from efw_ros.ros.messages import encode_segment
     e = np.zeros(0)
     tl = Timeline(Servo(0.5, 6.0), e, e, e, max_segments=2048)
+    queue = PieceQueue(tl)
     msgs = [message(k * 0.005) for k in range(n)]
     t0 = time.perf_counter()
     n_segs = 0
     for k, m in enumerate(msgs):
         tr = decode_joint_trajectory(m, "flap", 1000)
         t = 10 ** 9 + k * 5_000_000
-        segs = schedule_trajectory(tl, t, tr.time_from_start, tr.positions, tr.velocities, tr.accelerations,
-                                   max_angle=1.5, max_scheduled=1024, after_ns=t)
+        if at_once:
+            segs = schedule_trajectory(tl, t, tr.time_from_start, tr.positions, tr.velocities, tr.accelerations,
+                                       max_angle=1.5, max_scheduled=1024, after_ns=t)
+        else:
+            segs = queue.release(t, t)
+            segs += queue.trajectory(t, tr.time_from_start, tr.positions, tr.velocities, tr.accelerations, now_ns=t,
+                                     max_angle=1.5, max_scheduled=1024)
+            segs += queue.release(t + 10_000_000, t)
         for seg in segs:
             encode_segment(seg, t)
         n_segs += len(segs)
@@ -92,10 +105,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--rate", type=float, default=200.0, help="joint_trajectory messages per second")
+    ap.add_argument("--at-once", action="store_true", help="also the core's cost with every piece built at arrival")
     args = ap.parse_args(argv)
-    us, per = core_cost_us()
-    print(f"core, in process: {us:.0f} µs per joint_trajectory message ({per:.0f} segments: decode, pieces, "
-          f"exact segments, encoding) = {us * args.rate / 1e4:.1f} % of a CPU at {args.rate:g} Hz")
+    core_cost_us(50)                                                   # warm up
+    for label, at_once in (("pieces when due", False),) + ((("all at arrival", True),) if args.at_once else ()):
+        us, per = core_cost_us(at_once=at_once)
+        print(f"core, in process, {label}: {us:.0f} µs per joint_trajectory message ({per:.1f} segments: decode, "
+              f"pieces, exact segments, encoding) = {us * args.rate / 1e4:.1f} % of a CPU at {args.rate:g} Hz")
     print(f"load average before the node run: {os.getloadavg()[0]:.1f}")
     cache = os.environ.get("EFW_CACHE_DIR", str(Path.home() / ".cache" / "efw_ros"))
     servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
@@ -106,7 +122,7 @@ def main(argv=None) -> int:
     rclpy.init(context=ctx)
     node = rclpy.create_node("bench_trajectory", context=ctx)
     try:
-        n_max = int(args.seconds * args.rate * (N_POINTS + 1)) + 2000
+        n_max = int(args.seconds * args.rate * (N_POINTS + 1)) + 2000     # every piece published: the bound
         seg_sub = node.create_subscription(Float64MultiArray, "servo/segment", lambda _m: None,
                                            QoSProfile(depth=n_max, reliability=ReliabilityPolicy.RELIABLE,
                                                       durability=DurabilityPolicy.TRANSIENT_LOCAL), raw=True)
@@ -137,17 +153,15 @@ def main(argv=None) -> int:
                 k += 1
                 segs.extend(take_pending(seg_sub, with_info=True))
         busy = cpu([servo, wing], args.seconds, stream)
-        end = time.monotonic() + 10.0
-        while len(segs) - n_before < 6 * len(sent) and time.monotonic() < end:
-            time.sleep(0.02)
-            segs.extend(take_pending(seg_sub, with_info=True))
+        time.sleep(0.5)                                # the last message's pieces and hold
+        segs.extend(take_pending(seg_sub, with_info=True))
         decoded = [(decode_segment(deserialize_message(m, Float64MultiArray)), info["received_timestamp"])
                    for m, info in segs[n_before:]]
-        # each message's segments carry the servo's clock at its arrival (the issue time); the
-        # node clock is the system clock here, as is ``sent`` and the DDS receipt time
-        first_receipt = {}
-        for seg, received in decoded:
-            first_receipt.setdefault(seg.issued_ns, received)
+        # each message's first piece starts at its arrival and is issued then (t0 = issue time, a
+        # polynomial; the later pieces are issued before their t0); the node clock is the system
+        # clock here, as is ``sent`` and the DDS receipt time
+        first_receipt = {seg.issued_ns: received for seg, received in decoded
+                         if seg.t0_ns == seg.issued_ns and seg.command.degree > 0}
         issued = sorted(first_receipt)
         lat = lat_rx = None
         if len(issued) == len(sent):
@@ -158,8 +172,8 @@ def main(argv=None) -> int:
         print(f"{'':<28} {'servo_node CPU %':>17} {'wing_node CPU %':>16}")
         print(f"{'holding (no commands)':<28} {idle[0]:>17.1f} {idle[1]:>16.1f}")
         print(f"{'trajectory stream':<28} {busy[0]:>17.1f} {busy[1]:>16.1f}")
-        print(f"messages sent {len(sent)}, distinct issue times received {len(issued)}, segments {len(decoded)} "
-              f"({len(decoded) / args.seconds:.0f}/s)")
+        print(f"messages sent {len(sent)}, first pieces received {len(issued)}, segments {len(decoded)} "
+              f"({len(decoded) / args.seconds:.0f}/s, {len(decoded) / max(1, len(sent)):.2f} per message)")
         if lat is not None:
             print(f"publish -> handled by servo_node (its issue time): median {np.median(lat):.2f} ms, "
                   f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms")

@@ -3,6 +3,7 @@ history) on both sides, the periodic outputs (reliable, or best-effort sensor da
 ``/diagnostics``."""
 from __future__ import annotations
 
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from ..core.errors import InputError
@@ -63,3 +64,16 @@ def diagnostics_qos() -> QoSProfile:
     """``/diagnostics``: reliable, volatile, keep last 10 (as diagnostic_updater publishes)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def create_output_publisher(node, msg_type, topic: str, qos: QoSProfile):
+    """A publisher of the nodes' outputs, without rclpy's default QoS-event handlers.
+
+    rclpy gives every publisher two (incompatible QoS, incompatible type), each a waitable that
+    its executor adds to the wait set and checks at every wake-up: ten of them cost a node
+    publishing at 100 Hz ~3 % of a core, about as much as everything else it does beyond the
+    publications (docs/nodes.md, Performance). Nothing is lost: the subscriber of an
+    incompatible pair gets the same event (rclpy, rclcpp and RViz log it there). The nodes'
+    subscriptions keep theirs (a servo/segment or command publisher that cannot match is
+    reported by the node it would drive)."""
+    return node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))

@@ -35,7 +35,7 @@ from .intake import Intake
 from .messages import diagnostic_array
 from .parameters import declare
 from .publication import HISTORY, MAX_SCHEDULED, sample_grid
-from .qos import diagnostics_qos, output_qos, segment_qos
+from .qos import create_output_publisher, diagnostics_qos, output_qos, segment_qos
 from .runner import run_node
 from .serialized import joint_state_template, segment_template
 
@@ -95,10 +95,10 @@ class ServoNode(Node):
         #: diagnostics counts; ``health.overflow(n)`` is for the command intake to report lost commands
         self.health = ServoHealth()
         self._diag_name = f"{self.get_fully_qualified_name()}: servo"
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
+        self._diag_pub = create_output_publisher(self, DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
 
-        self._segment_pub = self.create_publisher(Float64MultiArray, topics.SEGMENT, segment_qos())
-        self._joint_pub = self.create_publisher(JointState, topics.JOINT_STATES, output_qos("reliable"))
+        self._segment_pub = create_output_publisher(self, Float64MultiArray, topics.SEGMENT, segment_qos())
+        self._joint_pub = create_output_publisher(self, JointState, topics.JOINT_STATES, output_qos("reliable"))
         # pre-serialised messages (ros.serialized): per segment / sample only the values are written
         self._segment_tpl = segment_template()
         self._segment_data = self._segment_tpl.fields["data"]

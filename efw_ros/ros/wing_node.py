@@ -33,7 +33,7 @@ from ..interfaces.wire import FLAP_JOINT
 from .messages import diagnostic_array
 from .parameters import declare
 from .publication import sample_grid
-from .qos import diagnostics_qos, mesh_qos, output_qos
+from .qos import create_output_publisher, diagnostics_qos, mesh_qos, output_qos
 from .runner import run_node
 from .wing_outputs import WingOutputs
 from .wing_sources import SEGMENTS, JointStateSource, SegmentSource, max_gap_ns, require_input
@@ -127,7 +127,7 @@ class WingNode(Node):
                                   input=source)
         self._diag_name = f"{self.get_fully_qualified_name()}: wing"
         self._hardware_id = p["joint_name"]
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
+        self._diag_pub = create_output_publisher(self, DiagnosticArray, topics.DIAGNOSTICS, diagnostics_qos())
         if source == SEGMENTS:
             self._source = SegmentSource(self, model, p["segment_topic"], self._delay_ns, self._health)
             waits_for = p["segment_topic"]

@@ -44,6 +44,7 @@ from ..core.samples import Lookahead, SampleBlock, WingSampler
 from ..core.scenario import NS_PER_S
 from ..core.surface import SurfaceMesh
 from ..interfaces import topics
+from .qos import create_output_publisher
 from .serialized import joint_state_template, marker_template, point_cloud_template, wrench_template
 
 
@@ -69,7 +70,7 @@ class CloudOutput:
     def __init__(self, node, frame_id: str, n_nodes: int, qos):
         self._tpl = point_cloud_template(frame_id, n_nodes)
         self.data = self._tpl.fields["points"]
-        self._pub = node.create_publisher(PointCloud2, topics.POINTS, qos)
+        self._pub = create_output_publisher(node, PointCloud2, topics.POINTS, qos)
 
     def publish(self, s: WingSample) -> None:
         self._tpl.stamp_parts(s.sec, s.nanosec)
@@ -84,7 +85,7 @@ class ModalStateOutput:
     def __init__(self, node, frame_id: str, n_modes: int, qos):
         self._tpl = joint_state_template([f"mode_{r + 1}" for r in range(n_modes)], frame_id)
         self._pos, self._vel = self._tpl.fields["position"], self._tpl.fields["velocity"]
-        self._pub = node.create_publisher(JointState, topics.MODAL_STATE, qos)
+        self._pub = create_output_publisher(node, JointState, topics.MODAL_STATE, qos)
 
     def publish(self, s: WingSample) -> None:
         self._tpl.stamp_parts(s.sec, s.nanosec)
@@ -100,7 +101,7 @@ class WrenchOutput:
     def __init__(self, node, frame_id: str, qos):
         self._tpl = wrench_template(frame_id)
         self._wrench = self._tpl.fields["wrench"]
-        self._pub = node.create_publisher(WrenchStamped, topics.HINGE_WRENCH, qos)
+        self._pub = create_output_publisher(node, WrenchStamped, topics.HINGE_WRENCH, qos)
 
     def publish(self, s: WingSample) -> None:
         self._tpl.stamp_parts(s.sec, s.nanosec)
@@ -117,7 +118,7 @@ class MeshOutput:
         self.every = max(1, int(every))
         self._tpl = marker_template(frame_id, mesh.n_vertices)
         self._points, self._colors = self._tpl.fields["points"], self._tpl.fields["colors"]
-        self._pub = node.create_publisher(Marker, topics.MESH, qos)
+        self._pub = create_output_publisher(node, Marker, topics.MESH, qos)
 
     def due(self, t_ns: int) -> bool:
         return t_ns // self.period_ns % self.every == 0

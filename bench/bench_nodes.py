@@ -5,7 +5,9 @@
    for the 416-node wing (config/rrs_wing.yaml) at 1 kHz and 100 Hz, against a minimal rclpy
    node (``--floor``, in this file) that publishes pre-serialised messages of the same types,
    sizes and QoS at the same rate on the same stamp grid (catching up missed samples as
-   wing_node does), with one timer and rclpy's SingleThreadedExecutor like the nodes. The new
+   wing_node does), with one timer and rclpy's SingleThreadedExecutor like the nodes, and rclpy's
+   default publishers (``--quiet-floor``: without their QoS-event handlers, as the nodes make
+   theirs, ``qos.create_output_publisher``). The new
    wing_node (this tree), the old one (``--old-rev``, extracted with ``git archive``, default
    the branch point) and the floor run at the same time, each in its own namespace, each wing fed
    by a servo_node of its own tree (the segment encoding changed), each publishing joint_states at
@@ -16,7 +18,7 @@
 3. Latency (``--latency``): from publishing a step command to the servo's segment and the
    first wing message that reflects it (as before).
 
-    .venv/bin/python bench/bench_nodes.py [--windows 6] [--seconds 10] [--old-rev REV] [--latency]
+    .venv/bin/python bench/bench_nodes.py [--windows 6] [--seconds 10] [--old-rev REV] [--latency] [--quiet-floor]
 """
 from __future__ import annotations
 
@@ -42,9 +44,11 @@ MiB = 1024 * 1024
 
 
 # -- the floor: a minimal rclpy node publishing pre-serialised messages ---------------------------
-def floor_main(rate: float) -> int:
+def floor_main(rate: float, quiet: bool = False) -> int:
     """Publish pre-built, pre-serialised messages of wing_node's types, sizes and QoS on the
-    stamp grid of ``rate`` (one timer; missed grid stamps caught up, at most 0.25 s)."""
+    stamp grid of ``rate`` (one timer; missed grid stamps caught up, at most 0.25 s). The
+    publishers are rclpy's defaults (two QoS-event handlers each), or with ``quiet`` made as
+    the nodes make theirs (``qos.create_output_publisher``: none)."""
     import numpy as np
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -57,7 +61,7 @@ def floor_main(rate: float) -> int:
     from efw_ros.core.model_sources import wing_modal_model
     from efw_ros.core.surface import SurfaceMesh, quad_elements
     from efw_ros.ros import messages as m
-    from efw_ros.ros.qos import diagnostics_qos, mesh_qos, output_qos
+    from efw_ros.ros.qos import create_output_publisher, diagnostics_qos, mesh_qos, output_qos
 
     model = wing_modal_model(cache_dir=os.environ.get("EFW_BENCH_CACHE", ""))
     n, k = model.n_nodes, model.n_modes
@@ -74,10 +78,13 @@ def floor_main(rate: float) -> int:
     rclpy.init()
     node = rclpy.create_node("floor_node")
     rel = output_qos("reliable")
-    pubs = [node.create_publisher(PointCloud2, "wing/points", rel), node.create_publisher(JointState,
-            "wing/modal_state", rel), node.create_publisher(WrenchStamped, "wing/hinge_wrench", rel)]
-    mesh_pub = node.create_publisher(Marker, "wing/mesh", mesh_qos("reliable"))
-    diag_pub = node.create_publisher(DiagnosticArray, "/diagnostics", diagnostics_qos())
+
+    def publisher(msg_type, topic, qos):
+        return create_output_publisher(node, msg_type, topic, qos) if quiet else node.create_publisher(msg_type, topic, qos)
+    pubs = [publisher(PointCloud2, "wing/points", rel), publisher(JointState, "wing/modal_state", rel),
+            publisher(WrenchStamped, "wing/hinge_wrench", rel)]
+    mesh_pub = publisher(Marker, "wing/mesh", mesh_qos("reliable"))
+    diag_pub = publisher(DiagnosticArray, "/diagnostics", diagnostics_qos())
     per_sample = list(zip(pubs, (cloud, modal, wrench)))
     period = max(1, round(1e9 / rate))
     mesh_every = max(1, round(rate / MESH_RATE_HZ))
@@ -155,7 +162,7 @@ def sample_rss(procs, rss):
         rss.setdefault(name, []).append(p.rss_bytes())
 
 
-def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -> dict:
+def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str, quiet_floor: bool = False) -> dict:
     import rclpy
     from nodetools import start_node
     from std_msgs.msg import Float64MultiArray
@@ -170,7 +177,8 @@ def run_rate(rate: float, windows: int, seconds: float, old: Path, cache: str) -
     procs["old"] = start_node("efw_ros.ros.wing_node", dict(wing_params, segment_topic="/old_servo/servo/segment"),
                               extra_args=["-r", "__ns:=/old"], cwd=old, env=old_env)
     procs["floor"] = start_node("bench_nodes", cwd=ROOT / "bench", env=env,
-                                args=["--floor", str(rate), "--ros-args", "-r", "__ns:=/floor"])
+                                args=["--floor", str(rate)] + (["--quiet"] if quiet_floor else [])
+                                + ["--ros-args", "-r", "__ns:=/floor"])
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("bench_nodes_reader", context=ctx)
@@ -348,7 +356,7 @@ def span(v):
 
 def main(argv=None):
     if argv is None and len(sys.argv) > 2 and sys.argv[1] == "--floor":
-        return floor_main(float(sys.argv[2]))
+        return floor_main(float(sys.argv[2]), quiet=sys.argv[3:4] == ["--quiet"])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--windows", type=int, default=6, help="CPU windows per rate")
     ap.add_argument("--seconds", type=float, default=10.0, help="length of a CPU window [s]")
@@ -356,6 +364,8 @@ def main(argv=None):
     ap.add_argument("--old-rev", default=OLD_REV, help="git revision of the old column (default %(default)s)")
     ap.add_argument("--latency", action="store_true", help="also the command-to-wing latency (section 3)")
     ap.add_argument("--commands", type=int, default=10, help="step commands per rate for the latency")
+    ap.add_argument("--quiet-floor", action="store_true",
+                    help="the floor's publishers without QoS-event handlers, as the nodes' (default: rclpy's)")
     args = ap.parse_args(argv)
     cache = os.environ.get("EFW_CACHE_DIR") or str(Path(tempfile.gettempdir()) / "efw_bench_cache")
     from efw_ros.core.model_sources import wing_modal_model
@@ -363,7 +373,7 @@ def main(argv=None):
     old = old_tree(args.old_rev)
     results = []
     for rate in args.rates:
-        res = run_rate(rate, args.windows, args.seconds, old, cache)
+        res = run_rate(rate, args.windows, args.seconds, old, cache, args.quiet_floor)
         print_cpu(res, args.old_rev)
         print_rss(res)
         results.append(res)
@@ -375,7 +385,8 @@ def main(argv=None):
             print(f"  {rate:g} Hz: cmd->segment {span(seg)}, cmd->wing message {span(lat)} ({len(lat)} of "
                   f"{args.commands})")
     print("\nsummary: median CPU [% of a core] and ratio to the floor (same run; the windows in which every node "
-          "kept its rate)")
+          "kept its rate); the floor's publishers: " + ("without QoS-event handlers, as the nodes'" if args.quiet_floor
+                                                         else "rclpy's defaults (two QoS-event handlers each)"))
     print(f"  {'rate':>7} {'floor':>6} {'old':>6} {'new':>6} {'old/floor':>10} {'new/floor':>10}")
     for res in results:
         rows = [r for r in res["rows"] if kept_up(r, res["rate"])] or res["rows"]

@@ -58,7 +58,7 @@ class InputResponse:
         self.markov = plan.markov(b_in, N_TAYLOR)
         #: every array it evaluates with is finite (a plan of overflowed values is not)
         self.finite = all(np.isfinite(a).all() for a in (self.Gp, self.Gd, self.markov, plan.lam)) and \
-            (self.big_weights is None or bool(np.isfinite(self.big_weights).all()))
+            (self.big_weights is None or all(np.isfinite(w).all() for w in self.big_weights))
         #: τ below which the power series is used
         self.t_taylor = TAYLOR_RADIUS / plan.radius if plan.radius > 0 else math.inf
 
@@ -136,12 +136,14 @@ class ClosedForm:
     @property
     def finite(self) -> bool:
         """Every value the segment is evaluated from is finite: the initial state, the residues and
-        exponents, the larger blocks' weights, the polynomial input's response (a sum of each array: finite
-        values so large that it overflows count as not finite)."""
+        exponents, the larger blocks' weights, the polynomial input and its response, the direct
+        polynomial rows (the sum of each array: finite values so large that it overflows count as
+        not finite)."""
         return (math.isfinite(self._RR.sum() + (0.0 if self._y0 is None else self._y0.sum()))
                 and cmath.isfinite(self._lam.sum())
-                and (self._bigw is None or math.isfinite(self._bigw.sum()))
-                and (self._input is None or self._input.finite))
+                and (self._bigw is None or all(np.isfinite(w).all() for w in self._bigw))
+                and (self._input is None or (self._input.finite and math.isfinite(self._u.sum())))
+                and (self._dcoef is None or math.isfinite(self._dcoef.sum())))
 
     @property
     def poles(self) -> np.ndarray:

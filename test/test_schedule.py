@@ -327,3 +327,17 @@ def test_a_piece_within_the_coefficient_bound_has_a_finite_exact_segment(servo):
         assert len(segs) == 2 and np.all(np.isfinite(y))
     with pytest.raises(InputError, match="beyond"):
         trajectory_pieces([1e-9, 2e-9], [0.0, 0.1], [0.0, 1e100], current_angle=0.0, current_rate=0.0)
+
+
+def test_a_trajectory_at_the_timeline_start_replaces_the_initial_hold():
+    """Sim time before /clock: the servo starts at 0 and a trajectory arrives at 0 too. The queue
+    takes it, and its first piece replaces the initial hold (as schedule_trajectory at once)."""
+    lazy, at_once = Timeline(SERVO, E, E, E), Timeline(SERVO, E, E, E)
+    queue = PieceQueue(lazy)
+    queue.trajectory(0, [0.1, 0.2], [0.1, 0.2], now_ns=0)
+    queue.release(1, 0)
+    schedule_trajectory(at_once, 0, [0.1, 0.2], [0.1, 0.2])
+    assert [s.t0_ns for s in lazy.segments] == [0]
+    queue.release(10 ** 9, 0)
+    grid = np.arange(0, 400 * MS, MS, dtype=np.int64)
+    assert np.array_equal(lazy.evaluate(grid)[0], at_once.evaluate(grid)[0])

@@ -258,8 +258,8 @@ class PieceQueue:
             kept = tl.scheduled_after(now_ns) - tl.scheduled_after(t_ns - 1) + sum(1 for t in self._t0[:k] if t > now_ns)
             _check_ahead(kept, pieces, t_ns, now_ns, max_scheduled)
         self._drop(k)
-        if self.timeline.scheduled_after(t_ns - 1):     # pieces released earlier, starting from t_ns on
-            self.timeline.truncate(t_ns - 1)
+        # pieces released earlier that start from t_ns on stay in the timeline until the first new
+        # piece, released before the present reaches t_ns, replaces them (Timeline.schedule)
         for off, cmd in pieces:
             self._t0.append(t_ns + off)
             self._commands.append(cmd)

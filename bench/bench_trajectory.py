@@ -72,7 +72,7 @@ def core_cost_us(n: int = 400, at_once: bool = False) -> tuple:
     """In this process: µs per message of what servo_node does with one (decode, the pieces from
     the input's state, the exact segments of a servo-only Timeline, their encoding), and the
     segments built per message: messages 5 ms apart, the pieces released as servo_node's 200 Hz
-    tick does (default trajectory_lead_ms 5: 10 ms ahead), or all built at arrival (``at_once``)."""
+    tick does (default trajectory_lead_ms 0: one period ahead), or all built at arrival (``at_once``)."""
     from efw_ros.core.servo import Servo
     from efw_ros.core.timeline import Timeline
     from efw_ros.core.trajectory import PieceQueue, schedule_trajectory
@@ -94,7 +94,7 @@ def core_cost_us(n: int = 400, at_once: bool = False) -> tuple:
             segs = queue.release(t, t)
             segs += queue.trajectory(t, tr.time_from_start, tr.positions, tr.velocities, tr.accelerations, now_ns=t,
                                      max_angle=1.5, max_scheduled=1024)
-            segs += queue.release(t + 10_000_000, t)
+            segs += queue.release(t + 5_000_000, t)
         for seg in segs:
             encode_segment(seg, t)
         n_segs += len(segs)
@@ -106,6 +106,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--rate", type=float, default=200.0, help="joint_trajectory messages per second")
     ap.add_argument("--at-once", action="store_true", help="also the core's cost with every piece built at arrival")
+    ap.add_argument("--lead-ms", type=float, default=None, help="servo_node's trajectory_lead_ms (default: its own)")
     args = ap.parse_args(argv)
     core_cost_us(50)                                                   # warm up
     for label, at_once in (("pieces when due", False),) + ((("all at arrival", True),) if args.at_once else ()):
@@ -114,7 +115,10 @@ def main(argv=None) -> int:
               f"pieces, exact segments, encoding) = {us * args.rate / 1e4:.1f} % of a CPU at {args.rate:g} Hz")
     print(f"load average before the node run: {os.getloadavg()[0]:.1f}")
     cache = os.environ.get("EFW_CACHE_DIR", str(Path.home() / ".cache" / "efw_ros"))
-    servo = start_node("efw_ros.ros.servo_node", {"publish_rate_hz": 200.0})
+    servo_params = {"publish_rate_hz": 200.0}
+    if args.lead_ms is not None:
+        servo_params["trajectory_lead_ms"] = float(args.lead_ms)
+    servo = start_node("efw_ros.ros.servo_node", servo_params)
     wing = start_node("efw_ros.ros.wing_node", {"cache_dir": cache})
     # one thread, no executor: the segments are taken between sends (an executor thread here would
     # hold the GIL while this loop wants to send, and that wait would count as the servo's latency)
@@ -167,8 +171,10 @@ def main(argv=None) -> int:
         if len(issued) == len(sent):
             lat = np.array([(i - s) * 1e-6 for s, i in zip(sent, issued)])
             lat_rx = np.array([(first_receipt[i] - s) * 1e-6 for s, i in zip(sent, issued)])
+        lead = "default" if args.lead_ms is None else f"{args.lead_ms:g} ms"
         print(f"\njoint_trajectory at {args.rate:g} Hz ({N_POINTS} quintic points over {HORIZON_S * 1e3:g} ms each, "
-              f"stamp 0), {args.seconds:g} s, {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}")
+              f"stamp 0), {args.seconds:g} s, {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}; "
+              f"trajectory_lead_ms {lead}")
         print(f"{'':<28} {'servo_node CPU %':>17} {'wing_node CPU %':>16}")
         print(f"{'holding (no commands)':<28} {idle[0]:>17.1f} {idle[1]:>16.1f}")
         print(f"{'trajectory stream':<28} {busy[0]:>17.1f} {busy[1]:>16.1f}")

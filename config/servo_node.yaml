@@ -11,5 +11,5 @@
     max_angle: 1.5          # commands with |angle| (or |offset| + amplitude) above this are rejected [rad]
     max_frequency_hz: 20.0  # sine commands faster than this are rejected [Hz]
     max_trajectory_points: 1000  # joint_trajectory messages with more points are rejected, in [1, 1000]
-    trajectory_lead_ms: 5.0      # a trajectory's later pieces are published at least this long before they start
+    trajectory_lead_ms: 0.0      # a trajectory's later pieces are published at least this long before they start
                                  # (at most one joint_states period more) [ms], in [0, 60000]

@@ -123,7 +123,7 @@ def const(v):
     return lambda t: v
 
 
-LEAD_NS, PERIOD_NS = 5_000_000, 5_000_000    # servo_node's default trajectory_lead_ms, joint_states period
+LEAD_NS, PERIOD_NS = 0, 5_000_000    # servo_node's default trajectory_lead_ms, joint_states period
 
 
 def test_trajectories_are_scheduled_replaced_and_followed_exactly():
@@ -331,9 +331,10 @@ def test_a_trajectory_of_max_trajectory_points_is_kept_whole_by_both_nodes(cache
     512) stamped 2 s ahead: the servo publishes them all, the default wing_node keeps them all
     (the pieces scheduled ahead are not counted against its history), publishes every sample
     through the trajectory, and its modal state equals the core chained through the published
-    segments."""
+    segments. (trajectory_lead_ms 100: every piece reaches the wing long before it starts, even on
+    a loaded machine; the default publishes it 0–5 ms ahead.)"""
     model = wing_modal_model(cache_dir=cache_dir)
-    rig = Rig({"zeta_c": ZC, "omega_c": WC}, {"cache_dir": cache_dir})
+    rig = Rig({"zeta_c": ZC, "omega_c": WC, "trajectory_lead_ms": 100.0}, {"cache_dir": cache_dir})
     try:
         t = np.arange(1, 1001) * 1e-3
         start = time.time_ns() + 2 * S

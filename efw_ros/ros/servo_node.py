@@ -64,7 +64,7 @@ class ServoNode(Node):
         p["max_trajectory_points"] = declare(self, "max_trajectory_points", MAX_POINTS,
                                              "largest accepted number of points of a joint_trajectory (live)",
                                              low=1, high=MAX_POINTS)
-        p["trajectory_lead_ms"] = declare(self, "trajectory_lead_ms", 5.0,
+        p["trajectory_lead_ms"] = declare(self, "trajectory_lead_ms", 0.0,
                                           "a trajectory's later pieces are built and published at least this long "
                                           "before they start, at most one joint_states period more [ms] (live)",
                                           low=0.0, high=60000.0)

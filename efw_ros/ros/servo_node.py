@@ -114,7 +114,6 @@ class ServoNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._publish_segment(self._timeline.segment_at(t0), t0)
         self._grid = sample_grid(self, p["publish_rate_hz"])
-        self._period_ns = int(round(1e9 / p["publish_rate_hz"]))
         self.create_timer(1.0 / p["publish_rate_hz"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
@@ -176,7 +175,7 @@ class ServoNode(Node):
     def _horizon(self, t: int) -> int:
         """Pieces starting before this are released at ``t``: at the next tick (one joint_states
         period later) the rest still start at least ``trajectory_lead_ms`` ahead."""
-        return t + self._lead_ns + self._period_ns
+        return t + self._lead_ns + self._grid.period_ns
 
     def _publish_segment(self, seg, issued_ns: int, describe: bool = True):
         """Publish ``seg`` (version 2), issued at node-clock time ``issued_ns`` (ahead of its t0 for
